@@ -11,6 +11,16 @@ without migration. The likelihood therefore also carries the scale
 density still falls off as ``(1 - R)^beta``), and ``e_X = lambda e_X0``,
 ``e_Y = lambda e_Y0`` turn the provisional ellipse into the one the
 generator draws.
+
+Measured base radii are not exact: the R_i of Eq. 8 carry a few percent of
+error (a loop the fit half explains, a fiber at the edge of its ply's
+ellipse), and the density of Eq. 9 has its edge at ``R = 1``, so with exact
+radii assumed a handful of fibers just past the edge set lambda and bend the
+shape (eps, beta) to reach them. The likelihood therefore convolves Eq. 9
+with a relative Gaussian error of the radii, ``R_obs = lambda R (1 + delta)``,
+``delta ~ N(0, noise^2)`` (3 % by default: round trips through the generator
+put the migration fit's R_i within 2-3 % of the drawn ones at every
+quantile), which turns the edge soft by exactly that much.
 """
 
 from __future__ import annotations
@@ -67,22 +77,38 @@ class DensityFit:
     samples: int
 
 
-def _nll(params: np.ndarray, R: np.ndarray, outliers: float, top: float) -> float:
+_NOISE_NODES, _NOISE_WEIGHTS = np.polynomial.legendre.leggauss(96)
+_RN = 0.5 * (_NOISE_NODES + 1.0)
+_WN = 0.5 * _NOISE_WEIGHTS
+
+
+def _observed_pdf(x: np.ndarray, eps: float, beta: float, noise: float) -> np.ndarray:
+    """Density of ``R (1 + delta)``, R ~ Eq. 9, delta ~ N(0, noise^2); Eq. 9 itself for noise 0."""
+    if noise <= 0:
+        return np.where(x <= 1.0, 2.0 * x * _p(x, eps, beta) / _q(eps, beta), 0.0)
+    prior = _WN * 2.0 * _RN * _p(_RN, eps, beta) / _q(eps, beta)
+    z = (x[:, None] / _RN[None, :] - 1.0) / noise
+    kernel = np.exp(-0.5 * z * z) / (np.sqrt(2.0 * np.pi) * noise * _RN[None, :])
+    return kernel @ prior
+
+
+def _nll(params: np.ndarray, R: np.ndarray, outliers: float, top: float, noise: float) -> float:
     eps, beta, lam = params
-    x = R / lam
-    val = np.where(x <= 1.0, 2.0 * x * _p(x, eps, beta) / _q(eps, beta), 0.0) / lam
+    val = _observed_pdf(R / lam, eps, beta, noise) / lam
     val = (1.0 - outliers) * val + outliers / top
     return float(-np.sum(np.log(np.maximum(val, 1e-300))))
 
 
-def fit_density(radii: np.ndarray, fit_scale: bool = True, outliers: float = 0.02) -> DensityFit:
+def fit_density(radii: np.ndarray, fit_scale: bool = True, outliers: float = 0.02,
+                noise: float = 0.03) -> DensityFit:
     """MLE of (eps, beta) and, if ``fit_scale``, of the scale lambda of the radii (Eqs. 9-10).
 
-    Several starts guard against the local optima the paper mentions. The
-    likelihood mixes in a small uniform share ``outliers`` (over ``[0, max R]``):
-    without it a single fiber given to the wrong ply, or a loop left on a
-    regular fiber, would set the scale (``lambda >= max R``), and every
-    e_X, e_Y with it.
+    Several starts guard against the local optima the paper mentions: the
+    exact-radius likelihood (fast) from nine starts, then the likelihood
+    with the radii's relative error ``noise`` (see the module notes) from its
+    best three. The likelihood mixes in a small uniform share ``outliers``
+    (over ``[0, max R]``): without it a single fiber given to the wrong ply
+    would set the scale (``lambda >= max R``), and every e_X, e_Y with it.
     """
     R = np.asarray(radii, dtype=np.float64)
     R = R[np.isfinite(R) & (R > 0)]
@@ -92,13 +118,19 @@ def fit_density(radii: np.ndarray, fit_scale: bool = True, outliers: float = 0.0
     if not fit_scale:
         R = np.minimum(R, 1.0)
         top = 1.0
+    lo = 0.85 * q95 if noise > 0 else q95
+    bounds = [(0.0, 0.5), (0.0, 30.0), (lo, 1.5 * top) if fit_scale else (1.0, 1.0)]
+    lam0 = q95 * 1.05 if fit_scale else 1.0
+    exact = []
     for eps0 in (0.02, 0.2, 0.4):
         for beta0 in (0.3, 1.0, 3.0):
-            lam0 = q95 * 1.05 if fit_scale else 1.0
-            bounds = [(0.0, 0.5), (0.0, 30.0), (q95, 1.5 * top) if fit_scale else (1.0, 1.0)]
-            sol = minimize(_nll, np.array([eps0, beta0, lam0]), args=(R, outliers, top),
-                           method="L-BFGS-B", bounds=bounds)
-            if best is None or sol.fun < best.fun:
-                best = sol
+            exact.append(minimize(_nll, np.array([eps0, beta0, lam0]), args=(R, outliers, top, 0.0),
+                                  method="L-BFGS-B", bounds=bounds))
+    exact.sort(key=lambda sol: sol.fun)
+    best = exact[0]
+    if noise > 0:
+        noisy = [minimize(_nll, sol.x, args=(R, outliers, top, noise), method="L-BFGS-B", bounds=bounds)
+                 for sol in exact[:3]]
+        best = min(noisy, key=lambda sol: sol.fun)
     eps, beta, lam = best.x
     return DensityFit(float(eps), float(beta), float(lam), float(-best.fun), len(R))

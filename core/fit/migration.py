@@ -371,47 +371,62 @@ def fit_loop_humps(curves: Curves, r: np.ndarray, w: np.ndarray, theta: np.ndarr
     return _humps_at(curves, theta, s, sums, r_min, min_peak, min_gain, iterations)
 
 
+def _hump_model(curves: Curves, theta: np.ndarray, s: float, r_min: float, humps: LoopHumps) -> np.ndarray:
+    """The loop model's radius at every vertex: R_i m(psi) (1 + g_j |cos(psi / 2)|)."""
+    seg = curves.segment_ids()
+    psi = s * theta + humps.phase[seg]
+    m = 0.5 * (1.0 + r_min) + 0.5 * (1.0 - r_min) * np.cos(psi)
+    return humps.radius[seg] * m * (1.0 + humps.gain * np.abs(np.cos(0.5 * psi)))
+
+
 def refit_with_loops(curves: Curves, x: np.ndarray, y: np.ndarray, k: float, fit: MigrationFit,
-                     min_peak: float = 0.9, min_gain: float = 0.15,
-                     step: float = 0.04) -> tuple[MigrationFit, LoopHumps]:
-    """R_min refitted with loops in the model (:func:`fit_loop_humps`), and the fitted loop humps.
+                     min_peak: float = 0.9, min_gain: float = 0.15, step: float = 0.04,
+                     s_range: float = 0.2, s_steps: int = 9, outlier_ratio: float = 1.2
+                     ) -> tuple[MigrationFit, LoopHumps]:
+    """R_min, s and every R_i refitted with loops in the model (:func:`fit_loop_humps`).
 
     Eqs. 7-8 alone read a loop spanning a migration hump as migration, so
-    ``fit.r_min`` comes out low wherever loops are many and migration slow
-    (a hump spans most of a 1 cm fiber). Here R_min is scanned from just
-    below ``fit.r_min`` to 1 at the grid's ``s``, Eq. 7's error taken with
-    the loop bumps in the model. At each R_min, loops may only sit on humps
-    reaching ``min_peak`` times the ply edge (the 95th percentile of the R_i
-    fitted with a bump allowed on every hump), and a bump lifts its hump by
-    at least ``min_gain``: loop peaks are drawn around the ply edge and far
-    above most fibers' own radius, and without these bounds every hump takes
-    a small bump and the bumps stand in for migration.
-
-    The returned fit keeps the grid's per-fiber R_i (the trimmed Eq. 8 fit)
-    for the density stage: on yarns of ~100 fibers the MLE of Eqs. 9-10
-    moves by more than its tolerance under the few-percent shifts the loop
-    model gives the looped fibers' R_i, and the trimmed fit already leaves
-    the loop peaks out.
+    ``fit.r_min`` comes out low, ``fit.s`` off and the R_i high wherever loops
+    are many and migration slow (a hump spans most of a 1 cm fiber). Here
+    (R_min, s) is scanned with the loop bumps in Eq. 7's error: s over
+    ``fit.s (1 +- s_range)``, R_min from just below ``fit.r_min`` to 1. At each
+    point loops may only sit on humps reaching ``min_peak`` times the ply edge
+    (the 95th percentile of the R_i fitted with a bump allowed on every hump),
+    and a bump lifts its hump by at least ``min_gain``: loop peaks are drawn
+    around the ply edge and far above most fibers' own radius, and without
+    these bounds every hump takes a small bump and the bumps stand in for
+    migration. At the optimum, vertices above ``outlier_ratio`` times the loop
+    model (pieces of loops it does not explain) are dropped and the R_i
+    refitted; those R_i go to the density stage.
     """
     r = np.hypot(x, y)
     w = vertex_weights(curves)
     theta = abs(k) * curves.points[:, 2]
 
-    scan = hump_sums(curves, r, w, theta, fit.s, phases=32)
-
-    def scan_error(r_min: float) -> float:
-        _, free, _, _ = _solve_humps(scan, r_min, 0.0, 0.0, 12)
+    def scan_error(sums: HumpSums, r_min: float) -> float:
+        _, free, _, _ = _solve_humps(sums, r_min, 0.0, 0.0, 12)
         edge = float(np.quantile(free, 0.95))
-        return float(_solve_humps(scan, r_min, min_peak * edge, min_gain, 12)[0].sum())
+        return float(_solve_humps(sums, r_min, min_peak * edge, min_gain, 12)[0].sum())
 
     coarse = np.arange(max(fit.r_min - 2 * step, 0.0), 1.0 + 1e-9, step)
-    errors = [scan_error(v) for v in coarse]
-    best = float(coarse[int(np.argmin(errors))])
-    fine = np.clip(best + 0.25 * step * np.arange(-3, 4), 0.0, 1.0)
-    errors = [scan_error(v) for v in fine]
-    r_min = float(fine[int(np.argmin(errors))])
-    final = hump_sums(curves, r, w, theta, fit.s, phases=64)
-    free = _solve_humps(final, r_min, 0.0, 0.0, 12)[1]
-    edge = float(np.quantile(free, 0.95))
-    return replace(fit, r_min=r_min), _humps_at(curves, theta, fit.s, final, r_min, min_peak * edge,
-                                                 min_gain, 12)
+    best = (np.inf, fit.r_min, fit.s)
+    for s in fit.s * np.linspace(1.0 - s_range, 1.0 + s_range, s_steps):
+        sums = hump_sums(curves, r, w, theta, s, phases=32)
+        for v in coarse:
+            e = scan_error(sums, v)
+            if e < best[0]:
+                best = (e, float(v), float(s))
+    _, r_min, s = best
+    sums = hump_sums(curves, r, w, theta, s, phases=32)
+    fine = np.clip(r_min + 0.25 * step * np.arange(-3, 4), 0.0, 1.0)
+    r_min = float(fine[int(np.argmin([scan_error(sums, v) for v in fine]))])
+
+    def final(weights: np.ndarray) -> LoopHumps:
+        sums = hump_sums(curves, r, weights, theta, s, phases=64)
+        edge = float(np.quantile(_solve_humps(sums, r_min, 0.0, 0.0, 12)[1], 0.95))
+        return _humps_at(curves, theta, s, sums, r_min, min_peak * edge, min_gain, 12)
+
+    humps = final(w)
+    keep = r <= outlier_ratio * _hump_model(curves, theta, s, r_min, humps) + 1e-12
+    humps = final(w * keep)
+    return replace(fit, r_min=r_min, s=s, radius=humps.radius, phase=humps.phase), humps

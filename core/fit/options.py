@@ -44,6 +44,8 @@ class FitOptions(BaseModel):
                         description="Cross-sectional planes stacked for the ply ellipse (Sec. 4.2).")
     min_fibers: int = Field(default=8, ge=3, le=10000,
                             description="Fewest regular fibers a fit accepts.")
+    join_pieces: bool = Field(default=True,
+                              description="Join broken fiber pieces end to end first (core.fit.chain).")
     validate_fit: bool = Field(default=True,
                                description="Regenerate from the fitted parameters and compare.")
     validation_seed: int = Field(default=12345, ge=0)

@@ -25,6 +25,7 @@ from core.curves import Curves
 from core.errors import FitError
 from core.fit import report as fit_report
 from core.fit.axis import YarnAxis, fit_axis, to_axis_frame
+from core.fit.chain import join_pieces
 from core.fit.classify import ALIEN, FLYAWAY, REGULAR, Classes, classify, radii
 from core.fit.density import fit_density
 from core.fit.flyaways import FlyawayFit, fit_flyaways, flyaway_params, lifted_humps, short_hairs
@@ -58,6 +59,7 @@ class _Sample:
     classes: Classes | None = None
     r: np.ndarray | None = None
     hairs: np.ndarray | None = None
+    joins: int = 0
 
 
 class _Clock:
@@ -82,7 +84,7 @@ def _check_curves(curves: Curves, what: str) -> None:
         raise FitError(f"the {what} contain NaN or infinite coordinates")
 
 
-def _prepare(sample: MeasuredSample, min_fibers: int) -> _Sample:
+def _prepare(sample: MeasuredSample, min_fibers: int, join: bool) -> _Sample:
     fibers = sample.fibers
     _check_curves(fibers, "fibers")
     fibers = fibers.select(fibers.counts >= 2)
@@ -97,7 +99,12 @@ def _prepare(sample: MeasuredSample, min_fibers: int) -> _Sample:
     if sample.ply_centers is not None:
         _check_curves(sample.ply_centers, "ply-centre curves")
         centers = to_axis_frame(sample.ply_centers.select(sample.ply_centers.counts >= 2), axis)
-    return _Sample(axis=axis, fibers=to_axis_frame(inside, axis), centers=centers)
+    fibers = to_axis_frame(inside, axis)
+    joins = 0
+    if join:
+        chained = join_pieces(fibers)
+        fibers, joins = chained.curves, chained.joins
+    return _Sample(axis=axis, fibers=fibers, centers=centers, joins=joins)
 
 
 def fit_yarn(samples: MeasuredSample | Sequence[MeasuredSample], options: FitOptions = DEFAULT_OPTIONS,
@@ -128,10 +135,11 @@ def fit_yarn(samples: MeasuredSample | Sequence[MeasuredSample], options: FitOpt
     # -- axis ------------------------------------------------------------------------------
     prepared = []
     for i, s in enumerate(samples):
-        prepared.append(_prepare(s, options.min_fibers))
+        prepared.append(_prepare(s, options.min_fibers, options.join_pieces))
         clock.step("axis", (i + 1) / len(samples))
     rep["axis"] = [{"tilt_rad": p.axis.tilt, "length": p.axis.length,
-                    "dust_curves": int((~p.axis.inliers).sum())} for p in prepared]
+                    "dust_curves": int((~p.axis.inliers).sum()),
+                    "joined_pieces": p.joins} for p in prepared]
     clock.done("axis")
 
     # -- plies -----------------------------------------------------------------------------

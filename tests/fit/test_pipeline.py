@@ -107,17 +107,32 @@ def test_ply_helix_from_noisy_short_shuffled_reversed_centres():
     assert abs(phase_gap) < 0.05
 
 
-def test_density_mle_on_exact_radii():
-    """Eqs. 9-10 on 20 000 exact draws: Kolmogorov distance below 0.02, scale within 1 %."""
-    rng = np.random.default_rng(2)
-    eps, beta = 0.2, 0.5
+def _draws(n: int, eps: float, beta: float, seed: int) -> np.ndarray:
     from core.fit.density import radial_cdf
 
     grid = np.linspace(0, 1, 4001)
-    R = np.interp(rng.uniform(size=20000), radial_cdf(grid, eps, beta), grid)
-    fit = fit_density(0.8 * R)
+    return np.interp(np.random.default_rng(seed).uniform(size=n), radial_cdf(grid, eps, beta), grid)
+
+
+def test_density_mle_on_exact_radii():
+    """Eqs. 9-10 on 20 000 exact draws: Kolmogorov distance below 0.02, scale within 1 %."""
+    R = _draws(20000, 0.2, 0.5, seed=2)
+    fit = fit_density(0.8 * R, noise=0.0)
     assert fit.scale == pytest.approx(0.8, rel=0.01)
-    assert kolmogorov_distance((fit.epsilon, fit.beta), (eps, beta)) < 0.02
+    assert kolmogorov_distance((fit.epsilon, fit.beta), (0.2, 0.5)) < 0.02
+
+
+def test_density_mle_with_radius_errors():
+    """5 000 draws with 3 % relative error: the noise-aware MLE keeps the scale within 1 %
+    and the distribution within 0.03; the exact-radius MLE, as a control, lets the radii just
+    past the edge pull the scale out by more than twice as much."""
+    R = _draws(5000, 0.3, 0.4, seed=4)
+    noisy = 0.8 * R * (1.0 + 0.03 * np.random.default_rng(5).standard_normal(len(R)))
+    fit = fit_density(noisy)
+    assert fit.scale == pytest.approx(0.8, rel=0.01)
+    assert kolmogorov_distance((fit.epsilon, fit.beta), (0.3, 0.4)) < 0.03
+    exact = fit_density(noisy, noise=0.0)
+    assert abs(exact.scale / 0.8 - 1.0) > 2 * abs(fit.scale / 0.8 - 1.0)
 
 
 def test_errors_are_fit_errors_with_one_sentence():

@@ -20,15 +20,9 @@ from tests.fit.random_yarns import random_params
 CASES = [("clean", 11, 2), ("clean", 1, 3), ("clean", 4, 4), ("degraded", 6, 3), ("degraded", 12, 2)]
 
 KNOWN_GAPS = {
-    # seed 1 (3 plies), 6 (3) and 12 (2) carry many loops on slow migration: a loop spans a
-    # whole migration period, most of a 1 cm fiber, and inflates the base radii R_i (e high)
-    ("clean", 1, "ellipse_x"),  # +14 %
-    ("clean", 1, "ellipse_y"),  # +18 %
-    ("clean", 1, "radial_distribution"),  # 0.102
-    ("degraded", 6, "ellipse_x"),  # +26 %
-    ("degraded", 6, "ellipse_y"),  # +27 %
-    ("degraded", 12, "ellipse_x"),  # +27 %
-    ("degraded", 12, "ellipse_y"),  # +25 %
+    # seed 1 (3 plies, 153 fibers) carries many loops on slow migration: a loop spans a whole
+    # migration period, most of a 1 cm fiber; the loop model's R_i keep a tail past the ply edge
+    ("clean", 1, "radial_distribution"),  # 0.094
 }
 
 
