@@ -7,12 +7,25 @@ R_max - R_min >= 0.1 (fainter migration cannot be timed on a 1 cm sample);
 the radial distribution 2R p(R)/q (Eqs. 9-10) within Kolmogorov distance
 0.08; rho_loop and rho_hair within 30 %; mean loop peak radius and mean hair
 tip radius (R_hair_min + R_hair_span) within 15 %.
+
+rho_loop is compared with the loop density the generator realises on the
+sample (:func:`realised_loop_density`), not the one it was asked for: both
+generators (MODEL.md, step 4) lift at most every interior maximum of a
+fiber's migration once, so where migration is slow (silk1, s = 0.1: one
+period is 4.6 cm, about a fifth of the fibers peak inside a 1 cm sample)
+fewer loops exist than rho_loop L asks for, and no fit of the sample can see
+the rest. Everywhere else the two agree within 3 %.
 """
 
 from __future__ import annotations
 
+from functools import cache
+
+import numpy as np
+
 from core.fit.density import kolmogorov_distance
-from core.model import YarnParams
+from core.generate import plan_yarn
+from core.model import Sample, YarnParams
 
 CRITERIA = ("plies", "ply_radius", "ply_pitch", "fiber_pitch", "ellipse_x", "ellipse_y",
             "fibers_per_ply", "migration_min", "migration_frequency", "radial_distribution",
@@ -23,13 +36,30 @@ def _rel(a: float, b: float) -> float:
     return abs(a - b) / abs(b)
 
 
-def check(fit: YarnParams, truth: YarnParams, name: str) -> tuple[bool, str]:
-    """(passes, message) of criterion ``name`` for ``fit`` against ``truth``."""
+@cache
+def _realised_loops(truth_json: str, length: float) -> float:
+    truth = YarnParams.model_validate_json(truth_json)
+    counts = [plan_yarn(truth, Sample(length=length), seed=s).loops.count for s in range(1, 9)]
+    return float(np.mean(counts)) / (length * truth.plies)
+
+
+def realised_loop_density(truth: YarnParams, length: float) -> float:
+    """Loops per unit length per ply that ``truth`` actually draws on a sample of ``length``
+    (mean over eight seeds of :func:`core.generate.plan_yarn`)."""
+    return _realised_loops(truth.model_dump_json(), float(length))
+
+
+def check(fit: YarnParams, truth: YarnParams, name: str, length: float = 1.0) -> tuple[bool, str]:
+    """(passes, message) of criterion ``name`` for ``fit`` against ``truth`` on a sample of ``length``."""
+    if name == "loop_density":
+        a, b = fit.loop_density, realised_loop_density(truth, length)
+        return _rel(a, b) <= 0.30, (f"loop_density {a:.5g} vs {b:.5g} realised of {truth.loop_density:.5g} "
+                                    f"({_rel(a, b):+.3f}, tol 0.3)")
     if name == "plies":
         return fit.plies == truth.plies, f"K {fit.plies} vs {truth.plies}"
     rel5 = ("ply_radius", "ply_pitch", "fiber_pitch")
     rel10 = ("ellipse_x", "ellipse_y", "fibers_per_ply")
-    rel30 = ("loop_density", "hair_density")
+    rel30 = ("hair_density",)
     if name in rel5 + rel10 + rel30:
         tol = 0.05 if name in rel5 else 0.10 if name in rel10 else 0.30
         a, b = getattr(fit, name), getattr(truth, name)
@@ -63,7 +93,7 @@ def applies(truth: YarnParams, name: str) -> bool:
     return True
 
 
-def assert_accepted(fit: YarnParams, truth: YarnParams, known_gaps: set[str]) -> None:
+def assert_accepted(fit: YarnParams, truth: YarnParams, known_gaps: set[str], length: float = 1.0) -> None:
     """Every criterion that applies holds, except the ``known_gaps``, which must still miss.
 
     A known gap that starts passing fails too, so the list of gaps cannot go stale.
@@ -72,7 +102,7 @@ def assert_accepted(fit: YarnParams, truth: YarnParams, known_gaps: set[str]) ->
     for criterion in CRITERIA:
         if not applies(truth, criterion):
             continue
-        ok, message = check(fit, truth, criterion)
+        ok, message = check(fit, truth, criterion, length)
         gap = criterion in known_gaps
         if ok and gap:
             fixed.append(message)

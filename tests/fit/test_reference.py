@@ -25,12 +25,10 @@ from tests.fit.acceptance import assert_accepted
 
 # (mode, preset, criterion) the fit misses today, with the measured value in the comment.
 KNOWN_GAPS = {
-    ("fibers", "silk1", "loop_density"),  # -65 %: loops widened to whole fibers look like migration
-    ("tracked", "cotton2", "radial_distribution"),  # 0.107
-    ("tracked", "silk1", "loop_density"),  # -70 %
-    ("degraded", "polyester1", "hair_density"),  # +31 %
-    ("degraded", "silk1", "radial_distribution"),  # 0.150
-    ("degraded", "silk1", "loop_density"),  # -44 %
+    ("tracked", "cotton2", "radial_distribution"),  # 0.107 (108 fibers)
+    ("degraded", "polyester1", "hair_density"),  # -35 %: outer pieces of broken hairs are alien
+    ("degraded", "silk1", "radial_distribution"),  # 0.150 (99 fibers)
+    ("degraded", "silk1", "loop_density"),  # +60 % of the 7.2 realised
     ("degraded", "silk2", "loop_density"),  # -31 %
 }
 
@@ -55,4 +53,5 @@ CASES = [(mode, p) for mode in ("fibers", "tracked", "degraded") for p in PRESET
 def test_reference_fit(mode: str, preset: str) -> None:
     truth = load_preset(preset)
     fit = _fit(mode, preset)
-    assert_accepted(fit, truth, {c for (m, k, c) in KNOWN_GAPS if (m, k) == (mode, preset)})
+    assert_accepted(fit, truth, {c for (m, k, c) in KNOWN_GAPS if (m, k) == (mode, preset)},
+                    length=load_preset_file(preset).sample.length)
