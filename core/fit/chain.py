@@ -17,10 +17,16 @@ continues along its own tangent, so the lateral miss separates the true
 continuation from a neighbour. Only mutual best matches are joined, so a
 curve end is never claimed twice; ambiguous ends (a second candidate within
 ``ambiguity`` times the best miss) are left alone.
+
+Hairs (Sec. 4.3) start at their ply's centre, so the roots of two hairs of a
+ply that leave in opposite directions look like one straight fiber through
+the centre; the pipeline therefore runs the joining once the ply centres are
+known and forbids joins there (``apart``).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -63,10 +69,13 @@ def _miss(p: np.ndarray, t: np.ndarray, q: np.ndarray) -> np.ndarray:
 
 
 def join_pieces(curves: Curves, max_gap: float = 4.0, tolerance: float = 0.5,
-                max_angle: float = 25.0, ambiguity: float = 2.0, reach: int = 3) -> ChainResult:
+                max_angle: float = 25.0, ambiguity: float = 2.0, reach: int = 3,
+                apart: Callable[[np.ndarray], np.ndarray] | None = None) -> ChainResult:
     """Join curve ends that continue each other (see the module notes); lengths in vertex spacings.
 
-    Curves are reoriented as needed inside a chain; per-curve labels are dropped.
+    ``apart(points)`` (an ``(N, 3)`` array of gap midpoints -> bool per row), if given, marks
+    where no join may be made. Curves are reoriented as needed inside a chain; per-curve
+    labels are dropped.
     """
     n = len(curves)
     if n < 2 or curves.n_points < 4:
@@ -93,6 +102,8 @@ def join_pieces(curves: Curves, max_gap: float = 4.0, tolerance: float = 0.5,
                                       & (-np.einsum("ij,ij->i", unit, tan[j]) >= cos))
     score = 0.5 * (_miss(pos[i], tan[i], pos[j]) + _miss(pos[j], tan[j], pos[i]))
     good = facing & along
+    if apart is not None and good.any():
+        good[good] = ~np.asarray(apart(0.5 * (pos[i[good]] + pos[j[good]])), bool)
     i, j, score = i[good], j[good], score[good]
     # each end's best and second-best candidate score
     ends = np.concatenate([i, j])

@@ -18,6 +18,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
@@ -84,7 +85,7 @@ def _check_curves(curves: Curves, what: str) -> None:
         raise FitError(f"the {what} contain NaN or infinite coordinates")
 
 
-def _prepare(sample: MeasuredSample, min_fibers: int, join: bool) -> _Sample:
+def _prepare(sample: MeasuredSample, min_fibers: int) -> _Sample:
     fibers = sample.fibers
     _check_curves(fibers, "fibers")
     fibers = fibers.select(fibers.counts >= 2)
@@ -99,12 +100,7 @@ def _prepare(sample: MeasuredSample, min_fibers: int, join: bool) -> _Sample:
     if sample.ply_centers is not None:
         _check_curves(sample.ply_centers, "ply-centre curves")
         centers = to_axis_frame(sample.ply_centers.select(sample.ply_centers.counts >= 2), axis)
-    fibers = to_axis_frame(inside, axis)
-    joins = 0
-    if join:
-        chained = join_pieces(fibers)
-        fibers, joins = chained.curves, chained.joins
-    return _Sample(axis=axis, fibers=fibers, centers=centers, joins=joins)
+    return _Sample(axis=axis, fibers=to_axis_frame(inside, axis), centers=centers)
 
 
 def fit_yarn(samples: MeasuredSample | Sequence[MeasuredSample], options: FitOptions = DEFAULT_OPTIONS,
@@ -135,11 +131,10 @@ def fit_yarn(samples: MeasuredSample | Sequence[MeasuredSample], options: FitOpt
     # -- axis ------------------------------------------------------------------------------
     prepared = []
     for i, s in enumerate(samples):
-        prepared.append(_prepare(s, options.min_fibers, options.join_pieces))
+        prepared.append(_prepare(s, options.min_fibers))
         clock.step("axis", (i + 1) / len(samples))
     rep["axis"] = [{"tilt_rad": p.axis.tilt, "length": p.axis.length,
-                    "dust_curves": int((~p.axis.inliers).sum()),
-                    "joined_pieces": p.joins} for p in prepared]
+                    "dust_curves": int((~p.axis.inliers).sum())} for p in prepared]
     clock.done("axis")
 
     # -- plies -----------------------------------------------------------------------------
@@ -160,6 +155,10 @@ def fit_yarn(samples: MeasuredSample | Sequence[MeasuredSample], options: FitOpt
             p.ply = assign_plies(p.fibers, p.helix)
         else:
             _, p.ply, p.helix = estimate_ply_centers(p.fibers, p.axis.length, K)
+        if options.join_pieces:
+            chained = join_pieces(p.fibers, apart=partial(_near_ply_centre, helix=p.helix))
+            p.fibers, p.joins = chained.curves, chained.joins
+            p.ply = assign_plies(p.fibers, p.helix)
         clock.step("plies", (i + 1) / len(prepared))
     lengths = np.array([p.axis.length for p in prepared])
     signs = {np.sign(p.helix.wavenumber) for p in prepared}
@@ -167,6 +166,7 @@ def fit_yarn(samples: MeasuredSample | Sequence[MeasuredSample], options: FitOpt
         raise FitError("the samples disagree on the ply twist direction; are they the same yarn?")
     rep["plies"] = {"plies": K, "from_tracked_centres": [p.centers is not None for p in prepared],
                     "residual_rms": [p.helix.residual for p in prepared],
+                    "joined_pieces": [p.joins for p in prepared],
                     "ply_radius": [p.helix.ply_radius for p in prepared],
                     "ply_pitch": [p.helix.pitch for p in prepared]}
     clock.done("plies")
@@ -283,6 +283,15 @@ def fit_yarn(samples: MeasuredSample | Sequence[MeasuredSample], options: FitOpt
         rep["validation"] = fit_report.validate(params, prepared, total, options)
     clock.done("validate")
     return FitResult(params=params, report=rep, timings=dict(clock.timings))
+
+
+def _near_ply_centre(points: np.ndarray, helix: PlyHelix, share: float = 0.25) -> np.ndarray:
+    """Which points lie within ``share`` of the ply-centre distance of some ply's centre line."""
+    near = np.zeros(len(points), bool)
+    for ply in range(helix.plies):
+        gap = points[:, :2] - helix.centers(points[:, 2], ply)
+        near |= np.hypot(gap[:, 0], gap[:, 1]) < share * helix.radius
+    return near
 
 
 def _xy(curves: Curves, ex: float, ey: float) -> tuple[np.ndarray, np.ndarray]:

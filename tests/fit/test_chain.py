@@ -63,3 +63,19 @@ def test_side_by_side_fibers_are_not_joined():
     for offset, joins in ((0.006, 0), (0.0, 1)):
         second = first + [offset, 0.0, 0.52]
         assert join_pieces(Curves.from_list([first, second])).joins == joins
+
+
+def test_no_join_where_apart_holds():
+    """Two hairs leaving one root in opposite directions form a straight line through it and are
+    joined (control); with the root marked ``apart``, as the pipeline marks ply centres, they are not."""
+    t = np.linspace(0.0, 0.05, 11)[:, None]
+    direction = np.array([0.6, 0.0, 0.8])
+    root = np.array([0.01, 0.0, 0.2])
+    step = 0.001 * direction + t * direction
+    hairs = Curves.from_list([root + step, root - step])
+    assert join_pieces(hairs).joins == 1
+
+    def near_root(points: np.ndarray) -> np.ndarray:
+        return np.linalg.norm(points - root, axis=1) < 0.005
+
+    assert join_pieces(hairs, apart=near_root).joins == 0

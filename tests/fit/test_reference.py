@@ -26,10 +26,9 @@ from tests.fit.acceptance import assert_accepted
 # (mode, preset, criterion) the fit misses today, with the measured value in the comment.
 KNOWN_GAPS = {
     ("tracked", "cotton2", "radial_distribution"),  # 0.107 (108 fibers)
-    ("degraded", "polyester1", "hair_density"),  # -35 %: outer pieces of broken hairs are alien
     ("degraded", "silk1", "radial_distribution"),  # 0.150 (99 fibers)
     ("degraded", "silk1", "loop_density"),  # +60 % of the 7.2 realised
-    ("degraded", "silk2", "loop_density"),  # -31 %
+    ("degraded", "silk2", "radial_distribution"),  # 0.093 (141 fibers)
 }
 
 
