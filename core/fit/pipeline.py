@@ -1,7 +1,8 @@
 """The fitting pipeline (Fig. 4): runs the stages in order, reports progress, pools samples.
 
 Stages (:data:`core.fit.options.STAGES`): ``axis`` (:mod:`~core.fit.axis`),
-``plies`` (:mod:`~core.fit.plies`, Eq. 5), ``untie`` (:mod:`~core.fit.untie`,
+``plies`` (:mod:`~core.fit.plies`, Eq. 5; then the pieces of broken fibers
+are joined, :mod:`~core.fit.chain`), ``untie`` (:mod:`~core.fit.untie`,
 Sec. 4.2), ``classify`` (:mod:`~core.fit.classify`, Eq. 6), ``migration``
 (:mod:`~core.fit.migration`, Eqs. 2, 3, 7, 8), ``density``
 (:mod:`~core.fit.density`, Eqs. 9-10), ``flyaways`` (:mod:`~core.fit.flyaways`,
