@@ -18,11 +18,27 @@ from tests.fit.acceptance import assert_accepted
 from tests.fit.random_yarns import random_params
 
 CASES = [("clean", 11, 2), ("clean", 1, 3), ("clean", 4, 4), ("degraded", 6, 3), ("degraded", 12, 2)]
+# further random sets (K drawn from 2-4 where None), so that the criteria hold beyond a few seeds
+CASES += [("clean", seed, None) for seed in (2, 3, 5, 7, 8, 9, 10, 13, 14, 16)]
+CASES += [("clean", 6, 3), ("clean", 12, 2)] + [("degraded", seed, None) for seed in (14, 15, 16, 17)]
 
 KNOWN_GAPS = {
     # seed 1 (3 plies, 153 fibers) carries many loops on slow migration: a loop spans a whole
     # migration period, most of a 1 cm fiber; the loop model's R_i keep a tail past the ply edge
     ("clean", 1, "radial_distribution"),  # 0.094
+    # seed 13 (4 plies, s = 1.70): Eq. 7 is lowest on the grid's floor of s (0.71), where one
+    # migration cycle spans a fiber and loops pass for migration; the loop-model scan around it
+    # lands at 0.85
+    ("clean", 13, "migration_frequency"),
+    # seed 16 (3 plies of 36 fibers, R_ply / 2 < e_X): the ply search from fibers alone misses
+    # the ply pitch by 7 %, the fiber pitch follows it, and the loops are counted twice
+    ("clean", 16, "ply_pitch"),
+    ("clean", 16, "fiber_pitch"),
+    ("clean", 16, "radial_distribution"),  # 0.124
+    ("clean", 16, "loop_density"),  # +92 %
+    ("degraded", 14, "migration_min"),  # 0.97 vs 0.89
+    ("degraded", 14, "radial_distribution"),  # 0.110
+    ("degraded", 17, "loop_density"),  # +50 %
 }
 
 
