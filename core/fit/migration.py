@@ -381,8 +381,8 @@ def _hump_model(curves: Curves, theta: np.ndarray, s: float, r_min: float, humps
 
 def refit_with_loops(curves: Curves, x: np.ndarray, y: np.ndarray, k: float, fit: MigrationFit,
                      min_peak: float = 0.9, min_gain: float = 0.15, step: float = 0.04,
-                     s_range: float = 0.2, s_steps: int = 9, outlier_ratio: float = 1.2
-                     ) -> tuple[MigrationFit, LoopHumps]:
+                     s_range: float = 0.2, s_steps: int = 9, outlier_ratio: float = 1.2,
+                     edge_floor: float = 0.8) -> tuple[MigrationFit, LoopHumps]:
     """R_min, s and every R_i refitted with loops in the model (:func:`fit_loop_humps`).
 
     Eqs. 7-8 alone read a loop spanning a migration hump as migration, so
@@ -391,8 +391,11 @@ def refit_with_loops(curves: Curves, x: np.ndarray, y: np.ndarray, k: float, fit
     (R_min, s) is scanned with the loop bumps in Eq. 7's error: s over
     ``fit.s (1 +- s_range)``, R_min from just below ``fit.r_min`` to 1. At each
     point loops may only sit on humps reaching ``min_peak`` times the ply edge
-    (the 95th percentile of the R_i fitted with a bump allowed on every hump),
-    and a bump lifts its hump by at least ``min_gain``: loop peaks are drawn
+    (the 95th percentile of the R_i fitted with a bump allowed on every hump,
+    but at least ``edge_floor`` times the 95th percentile of the vertex radii:
+    otherwise, near R_min = 1, a bump on every hump can stand in for the whole
+    migration while the R_i and the edge shrink with it), and a bump lifts its
+    hump by at least ``min_gain``: loop peaks are drawn
     around the ply edge and far above most fibers' own radius, and without
     these bounds every hump takes a small bump and the bumps stand in for
     migration. At the optimum, vertices above ``outlier_ratio`` times the loop
@@ -403,9 +406,11 @@ def refit_with_loops(curves: Curves, x: np.ndarray, y: np.ndarray, k: float, fit
     w = vertex_weights(curves)
     theta = abs(k) * curves.points[:, 2]
 
+    floor = edge_floor * float(np.quantile(r, 0.95))
+
     def scan_error(sums: HumpSums, r_min: float) -> float:
         _, free, _, _ = _solve_humps(sums, r_min, 0.0, 0.0, 12)
-        edge = float(np.quantile(free, 0.95))
+        edge = max(float(np.quantile(free, 0.95)), floor)
         return float(_solve_humps(sums, r_min, min_peak * edge, min_gain, 12)[0].sum())
 
     coarse = np.arange(max(fit.r_min - 2 * step, 0.0), 1.0 + 1e-9, step)
@@ -423,7 +428,7 @@ def refit_with_loops(curves: Curves, x: np.ndarray, y: np.ndarray, k: float, fit
 
     def final(weights: np.ndarray) -> LoopHumps:
         sums = hump_sums(curves, r, weights, theta, s, phases=64)
-        edge = float(np.quantile(_solve_humps(sums, r_min, 0.0, 0.0, 12)[1], 0.95))
+        edge = max(float(np.quantile(_solve_humps(sums, r_min, 0.0, 0.0, 12)[1], 0.95)), floor)
         return _humps_at(curves, theta, s, sums, r_min, min_peak * edge, min_gain, 12)
 
     humps = final(w)

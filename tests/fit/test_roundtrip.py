@@ -19,7 +19,7 @@ from tests.fit.random_yarns import random_params
 
 CASES = [("clean", 11, 2), ("clean", 1, 3), ("clean", 4, 4), ("degraded", 6, 3), ("degraded", 12, 2)]
 # further random sets (K drawn from 2-4 where None), so that the criteria hold beyond a few seeds
-CASES += [("clean", seed, None) for seed in (2, 3, 5, 7, 8, 9, 10, 13, 14, 16)]
+CASES += [("clean", seed, None) for seed in (2, 3, 5, 7, 8, 9, 10, 13, 14, 16, 17, 19)]
 CASES += [("clean", 6, 3), ("clean", 12, 2)] + [("degraded", seed, None) for seed in (14, 15, 16, 17)]
 
 KNOWN_GAPS = {
@@ -36,6 +36,10 @@ KNOWN_GAPS = {
     ("clean", 16, "fiber_pitch"),
     ("clean", 16, "radial_distribution"),  # 0.124
     ("clean", 16, "loop_density"),  # +92 %
+    # seed 17 (4 plies of 39 fibers): loops counted on humps the loop model lifts that carry none
+    ("clean", 17, "loop_density"),  # +91 %
+    # seed 19 (3 plies, R_min 0.93): s is fitted at the grid's floor (0.82 vs 1.28) and R_min 0.86
+    ("clean", 19, "migration_min"),
     ("degraded", 14, "migration_min"),  # 0.97 vs 0.89
     ("degraded", 14, "radial_distribution"),  # 0.110
     ("degraded", 17, "loop_density"),  # +50 %
