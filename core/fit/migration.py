@@ -139,8 +139,8 @@ def _errors(G, rhs, rr, r_mins, phases):
     c1 = 0.5 * (1.0 - r_mins)[:, None]
     a = np.stack([np.broadcast_to(c0, (len(r_mins), len(phases))),
                   c1 * np.cos(phases)[None, :], -c1 * np.sin(phases)[None, :]], axis=-1)
-    num = np.einsum("pqk,nk->pqn", a, rhs)
-    den = np.einsum("pqk,nkl,pql->pqn", a, G, a)
+    num = a @ rhs.T
+    den = (a[..., :, None] * a[..., None, :]).reshape(*a.shape[:2], 9) @ G.reshape(len(G), 9).T
     den = np.maximum(den, 1e-300)
     radius = np.maximum(num / den, 0.0)
     err = rr[None, None, :] - 2 * radius * num + radius ** 2 * den
