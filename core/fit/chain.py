@@ -61,6 +61,10 @@ def _ends(curves: Curves, reach: int) -> tuple[np.ndarray, np.ndarray]:
     return pos, tan / np.where(norm > 0, norm, 1.0)
 
 
+def _unjoined(curves: Curves) -> ChainResult:
+    return ChainResult(curves, 0, [[i] for i in range(len(curves))])
+
+
 def _miss(p: np.ndarray, t: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Distance of ``q`` from the ray ``p + t u`` (u >= 0), row by row."""
     d = q - p
@@ -79,17 +83,17 @@ def join_pieces(curves: Curves, max_gap: float = 4.0, tolerance: float = 0.5,
     """
     n = len(curves)
     if n < 2 or curves.n_points < 4:
-        return ChainResult(curves, 0, [[i] for i in range(n)])
+        return _unjoined(curves)
     seg = np.diff(curves.points, axis=0)
     inner = curves.segment_ids()[1:] == curves.segment_ids()[:-1]
     spacing = float(np.median(np.linalg.norm(seg[inner], axis=1))) if inner.any() else 0.0
     if spacing <= 0:
-        return ChainResult(curves, 0, [[i] for i in range(n)])
+        return _unjoined(curves)
     pos, tan = _ends(curves, reach)
     usable = np.repeat(curves.counts >= 2, 2)
     pairs = cKDTree(pos).query_pairs(max_gap * spacing, output_type="ndarray")
     if len(pairs) == 0:
-        return ChainResult(curves, 0, [[i] for i in range(n)])
+        return _unjoined(curves)
     i, j = pairs[:, 0], pairs[:, 1]
     ok = (i // 2 != j // 2) & usable[i] & usable[j]
     i, j = i[ok], j[ok]

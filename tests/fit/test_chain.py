@@ -79,3 +79,15 @@ def test_no_join_where_apart_holds():
         return np.linalg.norm(points - root, axis=1) < 0.005
 
     assert join_pieces(hairs, apart=near_root).joins == 0
+
+
+def test_inputs_with_nothing_to_join_come_back_whole():
+    """One curve, or curves whose vertices all coincide (no spacing to scale by): no joins, every
+    curve its own chain, the points untouched."""
+    z = np.linspace(0.0, 1.0, 11)
+    line = np.stack([np.zeros_like(z), np.zeros_like(z), z], axis=1)
+    for curves in (Curves.from_list([line]), Curves.from_list([np.zeros((3, 3)), np.zeros((4, 3))])):
+        result = join_pieces(curves)
+        assert result.joins == 0
+        assert result.members == [[i] for i in range(len(curves))]
+        assert np.array_equal(result.curves.points, curves.points)
