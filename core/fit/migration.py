@@ -408,28 +408,29 @@ def refit_with_loops(curves: Curves, x: np.ndarray, y: np.ndarray, k: float, fit
 
     floor = edge_floor * float(np.quantile(r, 0.95))
 
+    def peak_bound(sums: HumpSums, r_min: float) -> float:
+        """The radius a hump must reach to carry a loop: min_peak x the ply edge at this R_min."""
+        free = _solve_humps(sums, r_min, 0.0, 0.0, 12)[1]
+        return min_peak * max(float(np.quantile(free, 0.95)), floor)
+
     def scan_error(sums: HumpSums, r_min: float) -> float:
-        _, free, _, _ = _solve_humps(sums, r_min, 0.0, 0.0, 12)
-        edge = max(float(np.quantile(free, 0.95)), floor)
-        return float(_solve_humps(sums, r_min, min_peak * edge, min_gain, 12)[0].sum())
+        return float(_solve_humps(sums, r_min, peak_bound(sums, r_min), min_gain, 12)[0].sum())
 
     coarse = np.arange(max(fit.r_min - 2 * step, 0.0), 1.0 + 1e-9, step)
-    best = (np.inf, fit.r_min, fit.s)
+    best = (np.inf, fit.r_min, fit.s, None)
     for s in fit.s * np.linspace(1.0 - s_range, 1.0 + s_range, s_steps):
         sums = hump_sums(curves, r, w, theta, s, phases=32)
         for v in coarse:
             e = scan_error(sums, v)
             if e < best[0]:
-                best = (e, float(v), float(s))
-    _, r_min, s = best
-    sums = hump_sums(curves, r, w, theta, s, phases=32)
+                best = (e, float(v), float(s), sums)
+    _, r_min, s, sums = best
     fine = np.clip(r_min + 0.25 * step * np.arange(-3, 4), 0.0, 1.0)
     r_min = float(fine[int(np.argmin([scan_error(sums, v) for v in fine]))])
 
     def final(weights: np.ndarray) -> LoopHumps:
         sums = hump_sums(curves, r, weights, theta, s, phases=64)
-        edge = max(float(np.quantile(_solve_humps(sums, r_min, 0.0, 0.0, 12)[1], 0.95)), floor)
-        return _humps_at(curves, theta, s, sums, r_min, min_peak * edge, min_gain, 12)
+        return _humps_at(curves, theta, s, sums, r_min, peak_bound(sums, r_min), min_gain, 12)
 
     humps = final(w)
     keep = r <= outlier_ratio * _hump_model(curves, theta, s, r_min, humps) + 1e-12

@@ -153,12 +153,12 @@ def fit_yarn(samples: MeasuredSample | Sequence[MeasuredSample], options: FitOpt
     for i, p in enumerate(prepared):
         if p.centers is not None:
             p.helix = fit_ply_helix(p.centers, K)
-            p.ply = assign_plies(p.fibers, p.helix)
         else:
             _, p.ply, p.helix = estimate_ply_centers(p.fibers, p.axis.length, K)
         if options.join_pieces:
             chained = join_pieces(p.fibers, apart=partial(_near_ply_centre, helix=p.helix))
             p.fibers, p.joins = chained.curves, chained.joins
+        if options.join_pieces or p.centers is not None:
             p.ply = assign_plies(p.fibers, p.helix)
         clock.step("plies", (i + 1) / len(prepared))
     lengths = np.array([p.axis.length for p in prepared])
