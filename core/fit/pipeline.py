@@ -33,13 +33,13 @@ from core.fit.density import fit_density
 from core.fit.flyaways import FlyawayFit, fit_flyaways, flyaway_params, lifted_humps, short_hairs
 from core.fit.migration import fit_migration, fit_twist, refit_with_loops
 from core.fit.options import FitOptions, FitResult, MeasuredSample
+from core.fit.orbits import fit_orbits
 from core.fit.plies import (
     PlyHelix,
     assign_plies,
     estimate_ply_centers,
     estimate_ply_count,
     fit_ply_helix,
-    refit_from_assignment,
 )
 from core.fit.untie import UntiedPlies, fiber_count, plane_crossings, reassign_plies, spans, untie, z_extent
 from core.model import YarnParams
@@ -160,6 +160,7 @@ def fit_yarn(samples: MeasuredSample | Sequence[MeasuredSample], options: FitOpt
             p.fibers, p.joins = chained.curves, chained.joins
         if options.join_pieces or p.centers is not None:
             p.ply = assign_plies(p.fibers, p.helix)
+        p.helix = fit_orbits(p.fibers, p.ply, p.helix)
         clock.step("plies", (i + 1) / len(prepared))
     lengths = np.array([p.axis.length for p in prepared])
     signs = {np.sign(p.helix.wavenumber) for p in prepared}
@@ -179,8 +180,7 @@ def fit_yarn(samples: MeasuredSample | Sequence[MeasuredSample], options: FitOpt
         for p in prepared:
             if rnd:
                 p.ply = reassign_plies(p.fibers, p.helix, ex0, ey0)
-                if p.centers is None:
-                    p.helix = refit_from_assignment(p.fibers, p.ply, p.helix, p.axis.length)
+                p.helix = fit_orbits(p.fibers, p.ply, p.helix)
             p.untied = untie(p.fibers, p.helix, p.ply, p.axis.length)
             half = 0.5 * p.axis.length
             pts, _ = plane_crossings(p.untied.curves, -half, half, options.planes)

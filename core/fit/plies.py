@@ -28,17 +28,22 @@ from core.curves import Curves
 from core.errors import FitError
 
 __all__ = ["PlyHelix", "fit_ply_helix", "estimate_ply_count", "estimate_ply_centers",
-           "assign_plies", "turning_frame", "refit_from_assignment"]
+           "assign_plies", "turning_frame"]
 
 
 @dataclass(frozen=True)
 class PlyHelix:
-    """The fitted ply-centre helix family of Eq. 4/5.
+    """The fitted ply-centre helix family of Eq. 4/5, about a straight axis line.
 
     ``radius`` is rho, the distance of a ply centre from the axis (R_ply = 2 rho);
     ``wavenumber`` is ``k = 2 pi / alpha_ply`` in radians per unit length;
     ``phase`` is theta_1; ``residual`` the RMS distance between the fitted and
-    the tracked centres (Eq. 5's error, as a length).
+    the tracked centres (Eq. 5's error, as a length). ``axis`` is
+    ``(x0, y0, dx, dy)``: the yarn axis passes through ``(x0 + dx z, y0 + dy z)``
+    in the frame of :mod:`core.fit.axis`, whose own line (through slab
+    centroids of every curve) is off by what hairs, loops and the random
+    positions of a few hundred fibers pull it; a shift of a tenth of a ply
+    radius would move every fiber's base radius by as much.
     """
 
     plies: int
@@ -46,6 +51,7 @@ class PlyHelix:
     wavenumber: float
     phase: float
     residual: float = 0.0
+    axis: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
 
     @property
     def ply_radius(self) -> float:
@@ -59,9 +65,21 @@ class PlyHelix:
     def angle(self, z: np.ndarray, ply: np.ndarray | int) -> np.ndarray:
         return self.wavenumber * np.asarray(z) + self.phase + 2.0 * np.pi * np.asarray(ply) / self.plies
 
+    def axis_at(self, z: np.ndarray) -> np.ndarray:
+        """(x, y) of the yarn axis at heights ``z``, shape ``z.shape + (2,)``."""
+        x0, y0, dx, dy = self.axis
+        z = np.asarray(z, dtype=np.float64)
+        return np.stack([x0 + dx * z, y0 + dy * z], axis=-1)
+
+    def centered(self, points: np.ndarray) -> np.ndarray:
+        """Axis-frame ``points`` with (x, y) measured from the fitted axis line."""
+        out = np.array(points, dtype=np.float64)
+        out[:, :2] -= self.axis_at(out[:, 2])
+        return out
+
     def centers(self, z: np.ndarray, ply: np.ndarray | int) -> np.ndarray:
         a = self.angle(z, ply)
-        return self.radius * np.stack([np.cos(a), np.sin(a)], axis=-1)
+        return self.axis_at(z) + self.radius * np.stack([np.cos(a), np.sin(a)], axis=-1)
 
 
 def turning_frame(points: np.ndarray, wavenumber: float, phase: float = 0.0) -> np.ndarray:
@@ -215,16 +233,10 @@ def assign_plies(fibers: Curves, helix: PlyHelix) -> np.ndarray:
     distance to a ply's centre line is least for the ply a fiber winds around.
     """
     K = helix.plies
-    xy = turning_frame(fibers.points, helix.wavenumber, helix.phase)
+    xy = turning_frame(helix.centered(fibers.points), helix.wavenumber, helix.phase)
     means = _curve_means(xy, fibers)
     ang = np.arctan2(means[:, 1], means[:, 0])
     return (np.round(ang / (2.0 * np.pi / K)).astype(np.int64) % K).astype(np.int16)
-
-
-def refit_from_assignment(fibers: Curves, ply: np.ndarray, helix: PlyHelix, length: float) -> PlyHelix:
-    """Eq. 5 refitted to the per-slab centroids of the plies as ``ply`` assigns the fibers."""
-    centres = _centroid_curves(fibers, ply, helix.plies, length, _centroid_slabs(helix, length))
-    return fit_ply_helix(centres, helix.plies, wavenumber_guess=helix.wavenumber, phase_guess=helix.phase)
 
 
 def _centroid_slabs(helix: PlyHelix, length: float) -> int:
@@ -327,15 +339,17 @@ def fit_ply_helix(centers: Curves, plies: int, wavenumber_guess: float | None = 
     rho0 = float(np.median(np.hypot(xy[:, 0], xy[:, 1])))
 
     def residual(p: np.ndarray) -> np.ndarray:
-        rho, k, th = p
+        rho, k, th, x0, y0, dx, dy = p
         a = k * z + th + offs
-        return np.concatenate([w * (rho * np.cos(a) - xy[:, 0]), w * (rho * np.sin(a) - xy[:, 1])])
+        return np.concatenate([w * (x0 + dx * z + rho * np.cos(a) - xy[:, 0]),
+                               w * (y0 + dy * z + rho * np.sin(a) - xy[:, 1])])
 
-    sol = least_squares(residual, np.array([rho0, k0, ref]), method="lm")
-    rho, k, th = sol.x
+    sol = least_squares(residual, np.array([rho0, k0, ref, 0.0, 0.0, 0.0, 0.0]), method="lm")
+    rho, k, th = sol.x[:3]
     if rho < 0:
         rho, th = -rho, th + np.pi
     if not np.all(np.isfinite(sol.x)):
         raise FitError("the ply-centre fit (Eq. 5) did not converge")
     rms = float(np.sqrt(np.sum(sol.fun ** 2) / np.sum(w ** 2)))
-    return PlyHelix(plies, float(rho), float(k), float(np.angle(np.exp(1j * th))), rms)
+    return PlyHelix(plies, float(rho), float(k), float(np.angle(np.exp(1j * th))), rms,
+                    tuple(float(v) for v in sol.x[3:]))

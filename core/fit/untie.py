@@ -37,7 +37,7 @@ class UntiedPlies:
 
 def untie(fibers: Curves, helix: PlyHelix, ply: np.ndarray, length: float) -> UntiedPlies:
     """The axis-frame ``fibers`` of plies ``ply`` (one per curve) in their plies' frames."""
-    pts = fibers.points
+    pts = helix.centered(fibers.points)
     pidx = np.asarray(ply)[fibers.segment_ids()]
     a = -helix.angle(pts[:, 2], pidx)
     c, s = np.cos(a), np.sin(a)

@@ -1,0 +1,155 @@
+"""Eq. 5 refined from the fibers' own orbits: where each ply's centre and the yarn axis really are.
+
+Per-slab centroids of a ply's fibers (or a tracker's noisy centre curves)
+place a ply centre only as well as a few dozen fibers average out: the
+fibers of a ply turn together (Eq. 2), so their random positions form one
+rigid pattern whose centroid sits off the centre by a tenth of a ply
+radius and turns with the fiber twist, and where the fiber twist undoes the
+ply twist (alpha close to -alpha_ply, as in most plied yarns) it stands
+still and reads as a shifted axis. Every base radius R_i of Eq. 8 is then
+off by that much.
+
+Each fiber, though, circles its own ply centre. In complex notation
+``w = x + i y`` (axis frame), a fiber of ply ``j`` without migration is
+
+    w(z) = a0 + a1 z + H e^{i(k z + 2 pi j / K)} + e^{i k z} (A e^{i q z} + B e^{-i q z}),
+
+the axis line ``a0 + a1 z``, the helix of Eq. 4 (``H = rho e^{i theta_1}``,
+``k = 2 pi / alpha_ply``) and the fiber's elliptical orbit turning with the
+fiber twist ``q = 2 pi / alpha`` inside its ply (``A``, ``B`` per fiber:
+the sum of a co- and a counter-rotating circle is any ellipse, Eq. 2 with
+the e_X, e_Y roll). For fixed ``(k, q)`` this is linear; the per-fiber
+``A, B`` are eliminated fiber by fiber (a 2 x 2 block each) and the
+remaining three global unknowns solved from the Schur complement, so one
+evaluation costs a few sums over the vertices; ``(k, q)`` is found by
+Nelder-Mead on the remaining squared error. Migration (Eq. 3) adds terms
+at ``k + (1 +- s) q`` the model leaves in the residual; they average out
+over fibers with random migration phases.
+
+When ``k + q`` is small the co-rotating orbit term of every fiber is
+nearly constant, and the axis offset ``a0`` can hardly be told from it.
+The fibers' positions are random about their centre, so the orbit terms
+average to zero over the fibers up to ``sigma_A / sqrt(F)`` (``sigma_A``
+their spread, ``F`` the fibers): that is added as a soft constraint on their
+vertex-weighted mean, weighted against the residual per vertex
+``sigma_n^2`` (a Gaussian prior), so it settles ``a0`` where the data
+cannot and gives way where they can (a third of a turn of ``k + q`` over
+the sample already pins the axis to a hundredth of a ply radius).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+from scipy.optimize import minimize
+
+from core.curves import Curves
+from core.fit.migration import fit_twist
+from core.fit.plies import PlyHelix
+from core.fit.untie import untie, z_extent
+
+__all__ = ["fit_orbits"]
+
+
+class _Orbits:
+    """The vertices of the fibers used, with the per-fiber sums that do not depend on (k, q)."""
+
+    def __init__(self, curves: Curves, ply: np.ndarray, plies: int) -> None:
+        self.seg = curves.segment_ids()
+        self.n = len(curves)
+        self.z = curves.points[:, 2]
+        self.w = curves.points[:, 0] + 1j * curves.points[:, 1]
+        self.turn = np.exp(2j * np.pi * np.asarray(ply, np.float64)[self.seg] / plies)
+        self.count = np.bincount(self.seg, minlength=self.n).astype(np.float64)
+
+    def _sum(self, v: np.ndarray) -> np.ndarray:
+        return np.bincount(self.seg, v.real, self.n) + 1j * np.bincount(self.seg, v.imag, self.n)
+
+    def solve(self, k: float, q: float, weight: np.ndarray,
+              slack: float) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+        """(squared error, global unknowns (a0, a1, H), per-fiber squared error, per-fiber A) at (k, q).
+
+        ``slack`` softens the constraint on the mean orbit term (module notes):
+        0 enforces it, larger values trust the data more.
+        """
+        f = weight
+        fv = f[self.seg]
+        g = [np.exp(1j * (k + q) * self.z), np.exp(1j * (k - q) * self.z)]
+        d = [np.ones_like(self.w), self.z.astype(np.complex128), np.exp(1j * k * self.z) * self.turn]
+        n = self.count
+        # per-fiber Gram blocks (Hermitian): G^H G, G^H D, G^H w
+        gg = np.empty((self.n, 2, 2), np.complex128)
+        gg[:, 0, 0] = n
+        gg[:, 1, 1] = n
+        gg[:, 0, 1] = self._sum(np.conj(g[0]) * g[1])
+        gg[:, 1, 0] = np.conj(gg[:, 0, 1])
+        gg += 1e-9 * np.maximum(n, 1)[:, None, None] * np.eye(2)
+        gd = np.stack([np.stack([self._sum(np.conj(gi) * dj) for dj in d], axis=-1) for gi in g], axis=1)
+        gw = np.stack([self._sum(np.conj(gi) * self.w) for gi in g], axis=1)
+        dd = np.array([[np.sum(fv * np.conj(di) * dj) for dj in d] for di in d])
+        dw = np.array([np.sum(fv * np.conj(di) * self.w) for di in d])
+        inv = np.linalg.inv(gg)
+        inv_gd = inv @ gd
+        inv_gw = np.einsum("fab,fb->fa", inv, gw)
+        M = dd - np.einsum("f,fab,fbc->ac", f, np.conj(np.transpose(gd, (0, 2, 1))), inv_gd)
+        b = dw - np.einsum("f,fab,fb->a", f, np.conj(np.transpose(gd, (0, 2, 1))), inv_gw)
+        # constraint: sum_f n_f A_f = 0 (A_f = first per-fiber unknown), by a Lagrange multiplier
+        v = np.einsum("f,fb->b", f * n, inv_gd[:, 0, :])
+        c = float(np.sum(f * n * n * inv[:, 0, 0].real))
+        gval = np.sum(f * n * inv_gw[:, 0])
+        system = np.zeros((4, 4), np.complex128)
+        system[:3, :3] = M
+        system[:3, 3] = -np.conj(v)
+        system[3, :3] = v
+        system[3, 3] = c + slack
+        sol = np.linalg.solve(system, np.concatenate([b, [gval]]))
+        x, nu = sol[:3], sol[3]
+        beta = inv_gw - np.einsum("fab,b->fa", inv_gd, x) - inv[:, :, 0] * (n * nu)[:, None]
+        model = sum(x[j] * d[j] for j in range(3)) + beta[self.seg, 0] * g[0] + beta[self.seg, 1] * g[1]
+        per_fiber = np.bincount(self.seg, np.abs(self.w - model) ** 2, self.n)
+        return float(np.sum(f * per_fiber)), x, per_fiber, beta[:, 0]
+
+
+def fit_orbits(fibers: Curves, ply: np.ndarray, helix: PlyHelix, rounds: int = 2,
+               outlier: float = 3.0) -> PlyHelix:
+    """``helix`` (any first estimate of Eq. 5) refitted to the orbits of the fibers (module notes).
+
+    Only curves spanning a quarter of a ply turn take part; after each round
+    the curves whose mean squared residual exceeds ``outlier`` squared times
+    the median (hairs, loops, strays) are left out of the next.
+    """
+    ply = np.asarray(ply)
+    turn = abs(2.0 * np.pi / helix.wavenumber) if helix.wavenumber else np.inf
+    use = (z_extent(fibers) >= 0.25 * min(turn, np.ptp(fibers.points[:, 2]))) & (fibers.counts >= 4)
+    if use.sum() < 3 * helix.plies:
+        return helix
+    curves = fibers.select(use)
+    local = untie(curves, helix, ply[use], 0.0).curves.points
+    q0, _, twisting = fit_twist(curves, local[:, 0], local[:, 1])
+    if q0 == 0.0:
+        return helix
+    orbits = _Orbits(curves, ply[use], helix.plies)
+    weight = twisting.astype(np.float64)
+    kq = np.array([helix.wavenumber, q0])
+    amplitude = float(np.median(np.sum(local[:, :2] ** 2, axis=1)))
+    noise = 0.01 * amplitude
+    for _ in range(rounds):
+        fibers_used = max(float(weight.sum()), 1.0)
+        vertices = float(np.sum(weight * orbits.count))
+        slack = amplitude * vertices ** 2 / (noise * fibers_used)
+        scale = np.abs(kq) * 0.02 + 1e-6
+        res = minimize(lambda p, w=weight, c=slack: orbits.solve(p[0], p[1], w, c)[0], kq,
+                       method="Nelder-Mead",
+                       options={"initial_simplex": [kq, kq + [scale[0], 0.0], kq + [0.0, scale[1]]],
+                                "xatol": 1e-4 * abs(kq[0]), "fatol": 1e-10, "maxiter": 200})
+        kq = res.x
+        _, x, per_fiber, orbit = orbits.solve(kq[0], kq[1], weight, slack)
+        mse = per_fiber / np.maximum(orbits.count, 1)
+        on = weight > 0
+        noise = float(np.sum(per_fiber[on]) / vertices)
+        amplitude = float(np.mean(np.abs(orbit[on]) ** 2))
+        weight = weight * (mse <= outlier ** 2 * np.median(mse[on]))
+    a0, a1, H = x
+    return replace(helix, radius=float(abs(H)), wavenumber=float(kq[0]), phase=float(np.angle(H)),
+                   axis=(float(a0.real), float(a0.imag), float(a1.real), float(a1.imag)))
