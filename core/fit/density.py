@@ -92,15 +92,16 @@ def _observed_pdf(x: np.ndarray, eps: float, beta: float, noise: float) -> np.nd
     return kernel @ prior
 
 
-def _nll(params: np.ndarray, R: np.ndarray, outliers: float, top: float, noise: float) -> float:
+def _nll(params: np.ndarray, R: np.ndarray, weights: np.ndarray, outliers: float, top: float,
+         noise: float) -> float:
     eps, beta, lam = params
     val = _observed_pdf(R / lam, eps, beta, noise) / lam
     val = (1.0 - outliers) * val + outliers / top
-    return float(-np.sum(np.log(np.maximum(val, 1e-300))))
+    return float(-np.sum(weights * np.log(np.maximum(val, 1e-300))))
 
 
 def fit_density(radii: np.ndarray, fit_scale: bool = True, outliers: float = 0.02,
-                noise: float = 0.03) -> DensityFit:
+                noise: float = 0.03, weights: np.ndarray | None = None) -> DensityFit:
     """MLE of (eps, beta) and, if ``fit_scale``, of the scale lambda of the radii (Eqs. 9-10).
 
     Several starts guard against the local optima the paper mentions: the
@@ -109,9 +110,15 @@ def fit_density(radii: np.ndarray, fit_scale: bool = True, outliers: float = 0.0
     best three. The likelihood mixes in a small uniform share ``outliers``
     (over ``[0, max R]``): without it a single fiber given to the wrong ply
     would set the scale (``lambda >= max R``), and every e_X, e_Y with it.
+    ``weights`` (one per radius, default 1) weigh each radius's log-likelihood:
+    the pipeline gives each curve its share of the sample's length, so that
+    the pieces of one broken fiber count as one draw of R between them.
     """
     R = np.asarray(radii, dtype=np.float64)
-    R = R[np.isfinite(R) & (R > 0)]
+    W = np.ones_like(R) if weights is None else np.asarray(weights, dtype=np.float64)
+    ok = np.isfinite(R) & (R > 0) & np.isfinite(W) & (W > 0)
+    R, W = R[ok], W[ok]
+    W = W * (len(W) / W.sum())
     top = float(R.max())
     best = None
     q95 = float(np.quantile(R, 0.95))
@@ -124,12 +131,12 @@ def fit_density(radii: np.ndarray, fit_scale: bool = True, outliers: float = 0.0
     exact = []
     for eps0 in (0.02, 0.2, 0.4):
         for beta0 in (0.3, 1.0, 3.0):
-            exact.append(minimize(_nll, np.array([eps0, beta0, lam0]), args=(R, outliers, top, 0.0),
+            exact.append(minimize(_nll, np.array([eps0, beta0, lam0]), args=(R, W, outliers, top, 0.0),
                                   method="L-BFGS-B", bounds=bounds))
     exact.sort(key=lambda sol: sol.fun)
     best = exact[0]
     if noise > 0:
-        noisy = [minimize(_nll, sol.x, args=(R, outliers, top, noise), method="L-BFGS-B", bounds=bounds)
+        noisy = [minimize(_nll, sol.x, args=(R, W, outliers, top, noise), method="L-BFGS-B", bounds=bounds)
                  for sol in exact[:3]]
         best = min(noisy, key=lambda sol: sol.fun)
     eps, beta, lam = best.x

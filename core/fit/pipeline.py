@@ -211,20 +211,23 @@ def fit_yarn(samples: MeasuredSample | Sequence[MeasuredSample], options: FitOpt
         raise FitError("the regular fibers show no twist inside their plies")
     min_span = 0.25 * abs(2.0 * np.pi / k_fib)
     regular = [c.select(z_extent(c) >= min_span) for c in regular]
+    # each curve's share of its sample's length: the density stage counts a broken fiber once
+    coverage = np.concatenate([np.minimum(z_extent(c) / p.axis.length, 1.0)
+                               for c, p in zip(regular, prepared)])
     reg = Curves.concat(regular)
     if len(reg) < options.min_fibers:
         raise FitError(f"too few regular fibers to fit migration: {len(reg)} span a quarter "
                        f"of a fiber turn, at least {options.min_fibers} are needed")
     x, y = _xy(reg, ex0, ey0)
     k_fib, twist_rms, twisting = fit_twist(reg, x, y)
-    reg = reg.select(twisting)
+    reg, coverage = reg.select(twisting), coverage[twisting]
     x, y = _xy(reg, ex0, ey0)
     mig, kept = fit_migration(reg, x, y, k_fib)
     mig, humps = refit_with_loops(reg, x, y, k_fib, mig)
     clock.done("migration")
 
     # -- density ---------------------------------------------------------------------------
-    dens = fit_density(mig.radius)
+    dens = fit_density(mig.radius, weights=coverage)
     ex, ey = ex0 * dens.scale, ey0 * dens.scale
     b = float(np.sqrt(ex * ey))
     clock.done("density")

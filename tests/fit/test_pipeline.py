@@ -135,6 +135,22 @@ def test_density_mle_with_radius_errors():
     assert abs(exact.scale / 0.8 - 1.0) > 2 * abs(fit.scale / 0.8 - 1.0)
 
 
+def test_density_mle_counts_the_pieces_of_a_fiber_once():
+    """A broken fiber's pieces each carry its R: weighted by their share of the fiber, the MLE
+    is that of the whole fibers (to optimiser precision); unweighted, as a control, the outer
+    fibers broken into four pieces each pull the distribution away by more than 0.03."""
+    R = _draws(600, 0.1, 0.5, seed=6)
+    broken = R > 0.7
+    pieces = np.concatenate([R[~broken]] + [R[broken]] * 4)
+    weights = np.concatenate([np.ones((~broken).sum())] + [np.full(broken.sum(), 0.25)] * 4)
+    whole = fit_density(R)
+    weighted = fit_density(pieces, weights=weights)
+    unweighted = fit_density(pieces)
+    assert kolmogorov_distance((weighted.epsilon, weighted.beta), (whole.epsilon, whole.beta)) < 0.005
+    assert weighted.scale == pytest.approx(whole.scale, rel=0.002)
+    assert kolmogorov_distance((unweighted.epsilon, unweighted.beta), (whole.epsilon, whole.beta)) > 0.03
+
+
 def test_errors_are_fit_errors_with_one_sentence():
     c = _rayon2()
     few = c.select(np.arange(3))

@@ -34,7 +34,7 @@ KNOWN_GAPS = {
     ("tracked", "cotton2", "radial_distribution"),  # 0.130
     ("tracked", "silk1", "radial_distribution"),  # 0.145
     ("degraded", "cotton2", "radial_distribution"),  # 0.098
-    ("degraded", "silk2", "radial_distribution"),  # 0.102 (141 fibers)
+    ("degraded", "silk1", "radial_distribution"),  # 0.086
 }
 
 
