@@ -25,7 +25,10 @@ import numpy as np
 
 from core.curves import Curves
 from core.fit.migration import LoopHumps
-from core.model import Normal
+from core.generate import plan_yarn
+from core.model import Normal, Sample, YarnParams
+
+MIN_GAIN = 0.17  # the least loop gain a lifted migration hump is counted with (lifted_humps)
 
 __all__ = ["FlyawayFit", "fit_flyaways", "flyaway_params", "lifted_humps", "short_hairs"]
 
@@ -73,7 +76,8 @@ def _hair(p: np.ndarray, rb: np.ndarray, z_lo: float, z_hi: float, margin: float
     return tip, censored, dz, dphi
 
 
-def _winds_with_ply(p: np.ndarray, r: np.ndarray, wavenumber: float, max_rise: float = 10.0) -> bool:
+def _winds_with_ply(p: np.ndarray, r: np.ndarray, wavenumber: float, max_rise: float = 10.0,
+                    root: float = 0.1) -> bool:
     """Whether a would-be hair is a broken-off piece of a loop: it winds like a fiber.
 
     A loop is a regular fiber lifted out over a migration period: its angle
@@ -81,9 +85,14 @@ def _winds_with_ply(p: np.ndarray, r: np.ndarray, wavenumber: float, max_rise: f
     along z. A hair leaves the ply straight, its radius rising fast along z
     (``re / ze``, tens of ply radii per unit length). A piece whose angular
     slope is within 50 % of ``k`` and whose radius rises by less than
-    ``max_rise`` normalised radii per unit length is a loop fragment.
+    ``max_rise`` normalised radii per unit length is a loop fragment, unless
+    it starts within ``root`` of the ply centre: hairs are drawn from the
+    centre (MODEL.md, step 5), and the long, slowly turning ones wind like a
+    fiber (round trip seed 17 without loops: 20 such hairs were taken for
+    loops), while a fiber's own radius stays at R_i m above 0.1 but for
+    about 1 % of the fibers (Eq. 9's 2 R p(R)).
     """
-    if wavenumber == 0.0 or len(p) < 3 or np.ptp(p[:, 2]) <= 0:
+    if wavenumber == 0.0 or len(p) < 3 or np.ptp(p[:, 2]) <= 0 or r[0] < root:
         return False
     phi = np.unwrap(np.arctan2(p[:, 1], p[:, 0]))
     slope = np.polyfit(p[:, 2], phi, 1)[0]
@@ -98,7 +107,12 @@ def fit_flyaways(curves: Curves, r: np.ndarray, threshold: np.ndarray, ply: np.n
 
     ``r`` is the normalised radius of every vertex of ``curves``, ``threshold``
     the flyaway threshold of each ply (normalised), ``balanced`` the ply's
-    ``b``; densities are counts per unit length per ply.
+    ``b``; densities are counts per unit length per ply. A loop is an
+    excursion above the threshold between the hair cuts, but not one within
+    two vertices of a cut: where a jittered hair crosses the threshold its
+    radius can dip below and back above it, and the vertices left above
+    next to the cut are not a loop (round trip seed 17, degraded, drawn
+    without loops: 38 such "loops").
     """
     tips, loops, slopes_z, slopes_phi = [], [], [], []
     hairs = 0
@@ -111,17 +125,20 @@ def fit_flyaways(curves: Curves, r: np.ndarray, threshold: np.ndarray, ply: np.n
         p, rc, t = curves.points[a:b], r[a:b], threshold[ply[c]]
         lo, hi = 0, len(rc) - 1
         pieces = []
-        if whole_hairs is not None and whole_hairs[c]:
+        if (whole_hairs is not None and whole_hairs[c]) or rc.min() > t:
+            # a whole hair, or a piece lying wholly outside (the outer piece of a broken hair,
+            # or of a loop): one piece, from its lower end out
             pieces.append((p, rc) if rc[-1] >= rc[0] else (p[::-1], rc[::-1]))
             lo, hi = 0, -1
-        elif rc[-1] > t:
-            j = _cut(rc, t, True)
-            pieces.append((p[j:], rc[j:]))
-            hi = j
-        if rc[0] > t:
-            j = _cut(rc[:hi + 1], t, False)
-            pieces.append((p[:j + 1][::-1], rc[:j + 1][::-1]))
-            lo = j
+        else:
+            if rc[-1] > t:
+                j = _cut(rc, t, True)
+                pieces.append((p[j:], rc[j:]))
+                hi = j
+            if rc[0] > t:
+                j = _cut(rc[:hi + 1], t, False)
+                pieces.append((p[:j + 1][::-1], rc[:j + 1][::-1]))
+                lo = j
         for hp, hr in pieces:
             if _winds_with_ply(hp, hr, wavenumber):
                 loops.append(float(hr.max() * balanced))
@@ -139,6 +156,8 @@ def fit_flyaways(curves: Curves, r: np.ndarray, threshold: np.ndarray, ply: np.n
         if len(mid) and np.any(above):
             edges = np.flatnonzero(np.diff(np.concatenate([[0], above.astype(np.int8), [0]])))
             for s, e in zip(edges[::2], edges[1::2]):
+                if (rc[0] > t and s <= 2) or (rc[-1] > t and e >= len(mid) - 2):
+                    continue  # the jitter of a hair where it was cut off
                 loops.append(float(mid[s:e].max() * balanced))
     return FlyawayFit(hairs=hairs, loops=len(loops), hair_tips=tips, loop_peaks=loops,
                       slopes_z=slopes_z, slopes_theta=slopes_phi, hair_extent=hair_extent)
@@ -162,7 +181,7 @@ def short_hairs(curves: Curves, r: np.ndarray, rise: float = 0.5, root: float = 
     return out
 
 
-def lifted_humps(humps: LoopHumps, r: np.ndarray, balanced: float, min_gain: float = 0.17) -> list[float]:
+def lifted_humps(humps: LoopHumps, r: np.ndarray, balanced: float, min_gain: float = MIN_GAIN) -> list[float]:
     """Peak radii (cm) of the loops on fibers Eq. 6 calls regular: their lifted migration humps.
 
     The generator raises a loop to at least 1.05 times the fiber's own
@@ -184,6 +203,22 @@ def lifted_humps(humps: LoopHumps, r: np.ndarray, balanced: float, min_gain: flo
     peak = np.zeros(len(key))
     np.maximum.at(peak, inverse, r[lifted])
     return [float(v * balanced) for v in peak]
+
+
+def detectable_share(params: YarnParams, length: float, min_gain: float = MIN_GAIN, seeds: int = 4) -> float:
+    """The share of the loops ``params`` draws that lift their hump by at least ``min_gain``.
+
+    :func:`lifted_humps` sees only those: a loop's gain ``r1 / r_k - 1`` is
+    small where its fiber already runs near the drawn peak (MODEL.md, step 4),
+    and such a bump cannot be told from the fiber's own radius. The share
+    depends on the yarn (10 % of cotton1's loops lift by less, 17 % of
+    silk2's), so it is taken from the generator's loop step on the fitted
+    parameters (mean over ``seeds`` plans of a sample of ``length``), and
+    the counted humps are divided by it. 1 when the fitted yarn draws no loops.
+    """
+    gains = np.concatenate([plan_yarn(params, Sample(length=length), seed=s).loops.gain
+                            for s in range(1, seeds + 1)])
+    return float(np.mean(gains >= min_gain)) if len(gains) else 1.0
 
 
 def flyaway_params(parts: list[FlyawayFit], total_length: float, plies: int, balanced: float) -> dict:

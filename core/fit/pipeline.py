@@ -30,7 +30,14 @@ from core.fit.axis import YarnAxis, fit_axis, to_axis_frame
 from core.fit.chain import join_pieces
 from core.fit.classify import ALIEN, FLYAWAY, REGULAR, Classes, classify, radii
 from core.fit.density import fit_density
-from core.fit.flyaways import FlyawayFit, fit_flyaways, flyaway_params, lifted_humps, short_hairs
+from core.fit.flyaways import (
+    FlyawayFit,
+    detectable_share,
+    fit_flyaways,
+    flyaway_params,
+    lifted_humps,
+    short_hairs,
+)
 from core.fit.migration import fit_migration, fit_twist, refit_with_loops
 from core.fit.options import FitOptions, FitResult, MeasuredSample
 from core.fit.orbits import fit_orbits
@@ -276,11 +283,16 @@ def fit_yarn(samples: MeasuredSample | Sequence[MeasuredSample], options: FitOpt
         loop_max_radius=fa["loop_max_radius"], hair_min_radius=fa["hair_min_radius"],
         hair_span_radius=fa["hair_span_radius"], hair_span_z=fa["hair_span_z"],
         hair_span_theta=fa["hair_span_theta"])
+    # lifted humps count only the loops that lift their hump by MIN_GAIN: add the share unseen
+    share = detectable_share(params, float(lengths.mean())) if reg_loops else 1.0
+    unseen = len(reg_loops) * (1.0 / max(share, 0.5) - 1.0)
+    params = params.model_copy(update={"loop_density": params.loop_density + unseen / (total * K)})
 
     rep.update(fit_report.stage_report(
         prepared=prepared, cloud=cloud, ellipse0=(ex0, ey0), scale=dens.scale, twist_rms=twist_rms,
         migration=mig, kept=kept, density=dens, flyaways=fly_parts, hairs=hairs, loops=loops,
         options=options))
+    rep["flyaways"]["detectable_loop_share"] = share
 
     # -- validate --------------------------------------------------------------------------
     if options.validate_fit:

@@ -33,7 +33,7 @@ KNOWN_GAPS = {
     ("fibers", "silk1", "radial_distribution"),  # 0.145
     ("tracked", "cotton2", "radial_distribution"),  # 0.130
     ("tracked", "silk1", "radial_distribution"),  # 0.145
-    ("degraded", "cotton2", "radial_distribution"),  # 0.098
+    ("degraded", "cotton2", "radial_distribution"),  # 0.130
     ("degraded", "silk1", "radial_distribution"),  # 0.086
 }
 

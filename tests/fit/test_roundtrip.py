@@ -26,8 +26,6 @@ KNOWN_GAPS = {
     # seed 3 (4 plies of 39 fibers): the fitted base radii scatter by +-6 % (5th-95th percentile)
     # about the drawn ones times a common scale; 0.097 (eps 0 vs 0.06, beta 0.91 vs 0.56)
     ("clean", 3, "radial_distribution"),
-    # seed 17 degraded (4 plies of 39 fibers): +37 % of the realised loops
-    ("degraded", 17, "loop_density"),
 }
 
 

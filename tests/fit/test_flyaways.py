@@ -1,0 +1,64 @@
+"""The flyaway split (core.fit.flyaways): hairs are not loops, and loops are counted whole.
+
+End to end, yarns our generator draws with hairs but without loops
+(round trip seed 17, 4 plies, with rho_loop set to 0) must fit next to no
+loops: before the fixes below, clean input fitted 5 loops per cm per ply
+(long, slowly turning hairs that wind like a fiber) and degraded input 11
+(the one or two jittered vertices of a hair left above the threshold next
+to its cut). Degraded input keeps a few broken-off outer hair pieces that
+wind like a loop fragment, hence its looser bound.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from core.curves import Curves
+from core.fit import FitOptions, MeasuredSample, fit_yarn
+from core.fit.degrade import degrade
+from core.fit.flyaways import fit_flyaways
+from core.generate import generate
+from core.model import Sample
+from tests.fit.random_yarns import random_params
+
+
+@pytest.mark.parametrize(("mode", "bound"), [("clean", 0.5), ("degraded", 4.0)])
+def test_yarn_drawn_without_loops_fits_next_to_none(mode: str, bound: float) -> None:
+    truth = random_params(17, None).model_copy(update={"loop_density": 0.0})
+    fibers = generate(truth, Sample(length=1.0), seed=17)
+    if mode == "degraded":
+        fibers = degrade(fibers, seed=17)
+    fit = fit_yarn(MeasuredSample(fibers), FitOptions(validate_fit=False)).params
+    assert fit.loop_density < bound
+    assert fit.hair_density == pytest.approx(truth.hair_density, rel=0.3)
+
+
+def _split(curve: np.ndarray, wavenumber: float = 10.0):
+    r = np.hypot(curve[:, 0], curve[:, 1])
+    return fit_flyaways(Curves.from_list([curve]), r, np.array([1.2]), np.zeros(1, np.int16), 1.0,
+                        (-1.0, 1.0), wavenumber=wavenumber)
+
+
+def test_a_hair_from_the_ply_centre_that_winds_like_a_fiber_is_a_hair() -> None:
+    z = np.linspace(0.0, 0.3, 61)
+    r, phi = 5.0 * z, 10.0 * z  # rises 5 radii per unit length, turns at the fiber twist
+    fit = _split(np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1))
+    assert (fit.hairs, fit.loops) == (1, 0)
+
+
+def test_jitter_where_a_hair_crosses_the_threshold_is_no_loop() -> None:
+    r = np.concatenate([np.linspace(0.0, 1.15, 40), [1.25, 1.18, 1.3], np.linspace(1.35, 1.6, 10)])
+    z = np.linspace(0.0, 0.05, len(r))
+    fit = _split(np.stack([r, np.zeros_like(r), z], axis=1), wavenumber=0.0)
+    assert (fit.hairs, fit.loops) == (1, 0)
+
+
+def test_a_loop_inside_a_fiber_is_one_loop_and_a_piece_outside_one_hair() -> None:
+    z = np.linspace(-0.5, 0.5, 101)
+    r = 0.9 + 0.5 * np.exp(-(z / 0.1) ** 2)
+    fit = _split(np.stack([r, np.zeros_like(r), z], axis=1), wavenumber=0.0)
+    assert (fit.hairs, fit.loops) == (0, 1)
+    outside = np.linspace(1.3, 1.6, 20)
+    fit = _split(np.stack([outside, np.zeros(20), np.linspace(0, 0.05, 20)], axis=1), wavenumber=0.0)
+    assert (fit.hairs, fit.loops) == (1, 0)
