@@ -53,6 +53,9 @@ def check(fit: YarnParams, truth: YarnParams, name: str, length: float = 1.0) ->
     """(passes, message) of criterion ``name`` for ``fit`` against ``truth`` on a sample of ``length``."""
     if name == "loop_density":
         a, b = fit.loop_density, realised_loop_density(truth, length)
+        if b == 0:
+            # nothing drawn (no migration maximum to lift): less than one loop per ply in the sample
+            return a * length < 1.0, f"loop_density {a:.5g} where the generator draws none"
         return _rel(a, b) <= 0.30, (f"loop_density {a:.5g} vs {b:.5g} realised of {truth.loop_density:.5g} "
                                     f"({_rel(a, b):+.3f}, tol 0.3)")
     if name == "plies":
@@ -86,10 +89,13 @@ def check(fit: YarnParams, truth: YarnParams, name: str, length: float = 1.0) ->
     raise KeyError(name)
 
 
-def applies(truth: YarnParams, name: str) -> bool:
-    """s is only timed where the migration is strong enough (R_max - R_min >= 0.1)."""
+def applies(truth: YarnParams, name: str, length: float = 1.0) -> bool:
+    """s is only timed where the migration is strong enough (R_max - R_min >= 0.1); loop peaks
+    only where the generator draws loops."""
     if name == "migration_frequency":
         return truth.migration_max - truth.migration_min >= 0.1
+    if name == "loop_peak":
+        return realised_loop_density(truth, length) > 0
     return True
 
 
@@ -100,7 +106,7 @@ def assert_accepted(fit: YarnParams, truth: YarnParams, known_gaps: set[str], le
     """
     failures, fixed = [], []
     for criterion in CRITERIA:
-        if not applies(truth, criterion):
+        if not applies(truth, criterion, length):
             continue
         ok, message = check(fit, truth, criterion, length)
         gap = criterion in known_gaps
