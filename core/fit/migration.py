@@ -250,13 +250,18 @@ class HumpSums:
     ``c1 = (1 - R_min) / 2``, so every sum of the per-phase least squares is
     a quadratic form in (c0, c1) of sums over powers of ``cos(psi)``; they
     are taken once over the vertices and an R_min scan then costs
-    O(fibers x humps) per R_min instead of O(vertices).
+    O(fibers x humps) per R_min instead of O(vertices). ``peak`` is each
+    hump's largest radius, ``whole`` whether the fiber covers the hump's
+    centre: a loop lifts an interior maximum of the fiber (MODEL.md, step 4),
+    and a bump on the edge of a hump cut off by the fiber's end would fit a
+    0.5 % wobble with a gain of 0.2 or more.
     """
 
     phases: np.ndarray
     fiber: list
     hump: list
     peak: list
+    whole: list
     offset: list
     humps: list
     rr: np.ndarray
@@ -268,10 +273,11 @@ def hump_sums(curves: Curves, r: np.ndarray, w: np.ndarray, theta: np.ndarray, s
     seg = curves.segment_ids()
     n = len(curves)
     grid = np.linspace(0.0, 2 * np.pi, phases, endpoint=False)
-    fiber, hump, peak, offset, humps = [], [], [], [], []
+    fiber, hump, peak, whole, offset, humps = [], [], [], [], [], []
     for ph in grid:
         psi = s * theta + ph
         j = np.floor(psi / (2 * np.pi) + 0.5).astype(np.int64)
+        before = psi <= 2 * np.pi * j
         j0 = int(j.min())
         j -= j0
         J = int(j.max()) + 1
@@ -286,9 +292,10 @@ def hump_sums(curves: Curves, r: np.ndarray, w: np.ndarray, theta: np.ndarray, s
         top = np.full(n * J, -np.inf)
         np.maximum.at(top, key, r)
         peak.append(top)
+        whole.append((np.bincount(key, before, n * J) > 0) & (np.bincount(key, ~before, n * J) > 0))
         offset.append(j0)
         humps.append(J)
-    return HumpSums(phases=grid, fiber=fiber, hump=hump, peak=peak, offset=offset, humps=humps,
+    return HumpSums(phases=grid, fiber=fiber, hump=hump, peak=peak, whole=whole, offset=offset, humps=humps,
                     rr=np.bincount(seg, w * r * r, n))
 
 
@@ -308,7 +315,7 @@ def _solve_humps(sums: HumpSums, r_min: float, min_peak: float, min_gain: float,
         A = c0 * c0 * S1 + 2 * c0 * c1 * Sc + c1 * c1 * Scc
         a = c0 * Sr + c1 * Src
         B = c0 * c0 * H + 2 * c0 * c1 * Hc + c1 * c1 * Hcc
-        C = (c0 * c0 * HH + 2 * c0 * c1 * HHc + c1 * c1 * HHcc) * (sums.peak[q] >= min_peak)
+        C = (c0 * c0 * HH + 2 * c0 * c1 * HHc + c1 * c1 * HHcc) * ((sums.peak[q] >= min_peak) & sums.whole[q])
         b = c0 * Hr + c1 * Hrc
         fib = np.arange(n * J) // J
         Ap = np.where(A > 0, A, 1.0)
@@ -361,8 +368,9 @@ def fit_loop_humps(curves: Curves, r: np.ndarray, w: np.ndarray, theta: np.ndarr
     ``R_min`` too low); with the bumps in the model it does not. For each
     phase of a grid the non-negative least squares is solved by alternating
     ``R_i`` and the ``c_j`` (each hump column only overlaps the ``R_i``
-    column), and each fiber keeps its best phase. Only humps whose largest
-    radius reaches ``min_peak`` may carry a loop: the generator draws loop
+    column), and each fiber keeps its best phase. Only humps whose centre the
+    fiber covers and whose largest radius reaches ``min_peak`` may carry a
+    loop: the generator lifts interior maxima, and it draws loop
     peaks around the ply edge, so a bump well inside the ply is the
     generator's perturbation, not a loop. ``sums`` (:func:`hump_sums` for this
     ``s`` and ``phases``) lets a scan over R_min reuse the sums over the vertices.

@@ -34,7 +34,6 @@ KNOWN_GAPS = {
     ("tracked", "cotton2", "radial_distribution"),  # 0.130
     ("tracked", "silk1", "radial_distribution"),  # 0.145
     ("degraded", "cotton2", "radial_distribution"),  # 0.130
-    ("degraded", "silk1", "radial_distribution"),  # 0.086
 }
 
 

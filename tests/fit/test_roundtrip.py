@@ -39,16 +39,15 @@ def test_roundtrip(mode: str, seed: int, plies: int) -> None:
     assert_accepted(fit, truth, {c for (m, k, c) in KNOWN_GAPS if (m, k) == (mode, seed)})
 
 
-# yarns without migration (R_min = R_max = 1): Eqs. 7-8 must find R_min 1 (within 0.07), and
-# the generator draws no loops on them (no interior maximum to lift), but the loop model still
-# lifts a few humps on some (loops per cm per ply in the comments)
-NO_MIGRATION_GAPS = {2: {"loop_density"}, 11: {"loop_density"}, 7: set()}  # 3.0, 7.0, 0.25
+# yarns without migration (R_min = R_max = 1): Eqs. 7-8 must find R_min 1 (within 0.07), and no
+# loops, as the generator draws none on them (no interior maximum to lift)
+NO_MIGRATION = (2, 11, 7)
 
 
-@pytest.mark.parametrize("seed", sorted(NO_MIGRATION_GAPS))
+@pytest.mark.parametrize("seed", NO_MIGRATION)
 def test_roundtrip_without_migration(seed: int) -> None:
     truth = random_params(seed, 2 if seed == 11 else None).model_copy(
         update={"migration_min": 1.0, "migration_max": 1.0})
     fibers = generate(truth, Sample(length=1.0), seed=3)
     fit = fit_yarn(MeasuredSample(fibers), FitOptions(validate_fit=False)).params
-    assert_accepted(fit, truth, NO_MIGRATION_GAPS[seed])
+    assert_accepted(fit, truth, set())
