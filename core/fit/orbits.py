@@ -117,18 +117,33 @@ def fit_orbits(fibers: Curves, ply: np.ndarray, helix: PlyHelix, rounds: int = 2
 
     Only curves spanning a quarter of a ply turn take part; after each round
     the curves whose mean squared residual exceeds ``outlier`` squared times
-    the median (hairs, loops, strays) are left out of the next.
+    the median (hairs, loops, strays) are left out of the next. Where the
+    fibers cannot carry the fit (too few, untwisted, a singular system, or a
+    result that moves rho by half or turns the twist round) ``helix`` is
+    returned as it came.
     """
+    try:
+        refined = _refit(fibers, ply, helix, rounds, outlier)
+    except np.linalg.LinAlgError:
+        return helix
+    if refined is None or not np.all(np.isfinite([refined.radius, refined.wavenumber, *refined.axis])):
+        return helix
+    if abs(refined.radius - helix.radius) > 0.5 * helix.radius or refined.wavenumber * helix.wavenumber <= 0:
+        return helix
+    return refined
+
+
+def _refit(fibers: Curves, ply: np.ndarray, helix: PlyHelix, rounds: int, outlier: float) -> PlyHelix | None:
     ply = np.asarray(ply)
     turn = abs(2.0 * np.pi / helix.wavenumber) if helix.wavenumber else np.inf
     use = (z_extent(fibers) >= 0.25 * min(turn, np.ptp(fibers.points[:, 2]))) & (fibers.counts >= 4)
     if use.sum() < 3 * helix.plies:
-        return helix
+        return None
     curves = fibers.select(use)
     local = untie(curves, helix, ply[use], 0.0).curves.points
     q0, _, twisting = fit_twist(curves, local[:, 0], local[:, 1])
     if q0 == 0.0:
-        return helix
+        return None
     orbits = _Orbits(curves, ply[use], helix.plies)
     weight = twisting.astype(np.float64)
     kq = np.array([helix.wavenumber, q0])
@@ -147,9 +162,11 @@ def fit_orbits(fibers: Curves, ply: np.ndarray, helix: PlyHelix, rounds: int = 2
         _, x, per_fiber, orbit = orbits.solve(kq[0], kq[1], weight, slack)
         mse = per_fiber / np.maximum(orbits.count, 1)
         on = weight > 0
-        noise = float(np.sum(per_fiber[on]) / vertices)
+        noise = max(float(np.sum(per_fiber[on]) / vertices), 1e-12 * amplitude)
         amplitude = float(np.mean(np.abs(orbit[on]) ** 2))
         weight = weight * (mse <= outlier ** 2 * np.median(mse[on]))
+        if weight.sum() < 3 * helix.plies:
+            break
     a0, a1, H = x
     return replace(helix, radius=float(abs(H)), wavenumber=float(kq[0]), phase=float(np.angle(H)),
                    axis=(float(a0.real), float(a0.imag), float(a1.real), float(a1.imag)))

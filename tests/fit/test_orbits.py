@@ -71,3 +71,13 @@ def test_orbits_find_axis_and_ply_centres(seed, plies, balanced, tolerance) -> N
         # the slab-centroid helix the orbit fit starts from misses by more (seeds 1, 2, 5:
         # 0.17, 0.08, 0.06 b), so the test can fail
         assert np.hypot(*(centroid.axis_at(z) - truth).T).max() / b > 2 * tolerance
+
+
+def test_too_few_fibers_leave_the_helix_as_it_came() -> None:
+    params = random_params(1, 3)
+    fibers = generate(params, Sample(length=1.0), seed=1)
+    axis = fit_axis(fibers)
+    local = to_axis_frame(fibers, axis)
+    _, ply, helix = estimate_ply_centers(local, axis.length, params.plies)
+    few = np.arange(5)
+    assert fit_orbits(local.select(few), ply[few], helix) == helix
