@@ -62,8 +62,10 @@ class _Orbits:
         self.w = curves.points[:, 0] + 1j * curves.points[:, 1]
         self.turn = np.exp(2j * np.pi * np.asarray(ply, np.float64)[self.seg] / plies)
         self.count = np.bincount(self.seg, minlength=self.n).astype(np.float64)
+        self.vertex = np.ones(len(self.z))
 
     def _sum(self, v: np.ndarray) -> np.ndarray:
+        v = v * self.vertex
         return np.bincount(self.seg, v.real, self.n) + 1j * np.bincount(self.seg, v.imag, self.n)
 
     def solve(self, k: float, q: float, weight: np.ndarray,
@@ -74,10 +76,10 @@ class _Orbits:
         0 enforces it, larger values trust the data more.
         """
         f = weight
-        fv = f[self.seg]
+        fv = f[self.seg] * self.vertex
         g = [np.exp(1j * (k + q) * self.z), np.exp(1j * (k - q) * self.z)]
         d = [np.ones_like(self.w), self.z.astype(np.complex128), np.exp(1j * k * self.z) * self.turn]
-        n = self.count
+        n = np.bincount(self.seg, self.vertex, self.n)
         # per-fiber Gram blocks (Hermitian): G^H G, G^H D, G^H w
         gg = np.empty((self.n, 2, 2), np.complex128)
         gg[:, 0, 0] = n
@@ -107,7 +109,8 @@ class _Orbits:
         x, nu = sol[:3], sol[3]
         beta = inv_gw - np.einsum("fab,b->fa", inv_gd, x) - inv[:, :, 0] * (n * nu)[:, None]
         model = sum(x[j] * d[j] for j in range(3)) + beta[self.seg, 0] * g[0] + beta[self.seg, 1] * g[1]
-        per_fiber = np.bincount(self.seg, np.abs(self.w - model) ** 2, self.n)
+        self.residual = np.abs(self.w - model)
+        per_fiber = np.bincount(self.seg, self.vertex * self.residual ** 2, self.n)
         return float(np.sum(f * per_fiber)), x, per_fiber, beta[:, 0]
 
 
@@ -117,7 +120,9 @@ def fit_orbits(fibers: Curves, ply: np.ndarray, helix: PlyHelix, rounds: int = 2
 
     Only curves spanning a quarter of a ply turn take part; after each round
     the curves whose mean squared residual exceeds ``outlier`` squared times
-    the median (hairs, loops, strays) are left out of the next. Where the
+    the median (hairs, strays) and the vertices whose residual exceeds
+    ``outlier`` times the median (the lifted stretches of loops) are left
+    out of the next. Where the
     fibers cannot carry the fit (too few, untwisted, a singular system, or a
     result that moves rho by half or turns the twist round) ``helix`` is
     returned as it came.
@@ -160,11 +165,13 @@ def _refit(fibers: Curves, ply: np.ndarray, helix: PlyHelix, rounds: int, outlie
                                 "xatol": 1e-4 * abs(kq[0]), "fatol": 1e-10, "maxiter": 200})
         kq = res.x
         _, x, per_fiber, orbit = orbits.solve(kq[0], kq[1], weight, slack)
-        mse = per_fiber / np.maximum(orbits.count, 1)
+        mse = per_fiber / np.maximum(np.bincount(orbits.seg, orbits.vertex, orbits.n), 1)
         on = weight > 0
         noise = max(float(np.sum(per_fiber[on]) / vertices), 1e-12 * amplitude)
         amplitude = float(np.mean(np.abs(orbit[on]) ** 2))
         weight = weight * (mse <= outlier ** 2 * np.median(mse[on]))
+        used = weight[orbits.seg] > 0
+        orbits.vertex = (orbits.residual <= outlier * np.median(orbits.residual[used])).astype(np.float64)
         if weight.sum() < 3 * helix.plies:
             break
     a0, a1, H = x

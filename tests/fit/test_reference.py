@@ -24,15 +24,12 @@ from tests.conftest import reference_path
 from tests.fit.acceptance import assert_accepted
 
 # (mode, preset, criterion) the fit misses today, with the measured value in the comment.
-# cotton2 and silk1 hold 108 and 99 fibers: fitted on yarns our generator makes from their
-# presets, the base radii come out exact up to one scale (every fiber within 0.5 % of it), so
-# these distances are those of the files' own radii, where an MLE on ~100 exact radii lands
-# beyond 0.08 one time in four.
+# cotton2 holds 108 fibers: fitted on yarns our generator makes from its preset, the base radii
+# come out exact up to one scale (every fiber within 0.5 % of it), so this is the distance of the
+# file's own radii, where an MLE on ~100 exact radii lands beyond 0.08 one time in four.
 KNOWN_GAPS = {
     ("fibers", "cotton2", "radial_distribution"),  # 0.130
-    ("fibers", "silk1", "radial_distribution"),  # 0.145
     ("tracked", "cotton2", "radial_distribution"),  # 0.130
-    ("tracked", "silk1", "radial_distribution"),  # 0.145
     ("degraded", "cotton2", "radial_distribution"),  # 0.130
 }
 
