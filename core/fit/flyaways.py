@@ -213,8 +213,9 @@ def detectable_share(params: YarnParams, length: float, min_gain: float = MIN_GA
     and such a bump cannot be told from the fiber's own radius. The share
     depends on the yarn (10 % of cotton1's loops lift by less, 17 % of
     silk2's), so it is taken from the generator's loop step on the fitted
-    parameters (mean over ``seeds`` plans of a sample of ``length``), and
-    the counted humps are divided by it. 1 when the fitted yarn draws no loops.
+    parameters (mean over ``seeds`` plans of a sample of ``length``; the
+    pipeline plans at most 2 cm, as the share does not depend on the length),
+    and the counted humps are divided by it. 1 when the fitted yarn draws no loops.
     """
     gains = np.concatenate([plan_yarn(params, Sample(length=length), seed=s).loops.gain
                             for s in range(1, seeds + 1)])

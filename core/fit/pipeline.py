@@ -284,7 +284,7 @@ def fit_yarn(samples: MeasuredSample | Sequence[MeasuredSample], options: FitOpt
         hair_span_radius=fa["hair_span_radius"], hair_span_z=fa["hair_span_z"],
         hair_span_theta=fa["hair_span_theta"])
     # lifted humps count only the loops that lift their hump by MIN_GAIN: add the share unseen
-    share = detectable_share(params, float(lengths.mean())) if reg_loops else 1.0
+    share = detectable_share(params, min(float(lengths.mean()), 2.0)) if reg_loops else 1.0
     unseen = len(reg_loops) * (1.0 / max(share, 0.5) - 1.0)
     params = params.model_copy(update={"loop_density": params.loop_density + unseen / (total * K)})
 
