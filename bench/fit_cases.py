@@ -25,15 +25,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from core.fit import FitOptions, MeasuredSample, fit_yarn  # noqa: E402
-from core.fit.degrade import degrade  # noqa: E402
 from core.fit.density import kolmogorov_distance  # noqa: E402
-from core.generate import generate  # noqa: E402
-from core.model import Sample  # noqa: E402
 from core.presets import load_preset, load_preset_file  # noqa: E402
 from tests.fit import test_reference, test_roundtrip  # noqa: E402
 from tests.fit.acceptance import CRITERIA, applies, check  # noqa: E402
-from tests.fit.random_yarns import random_params  # noqa: E402
 
 
 def cases() -> list[tuple[str, tuple]]:
@@ -51,17 +46,8 @@ def _fit_case(case: tuple):
         return (test_reference._fit(mode, preset), load_preset(preset),
                 load_preset_file(preset).sample.length)
     if case[0] == "roundtrip":
-        _, mode, seed, plies = case
-        truth = random_params(seed, plies)
-        fibers = generate(truth, Sample(length=1.0), seed=seed)
-        if mode == "degraded":
-            fibers = degrade(fibers, seed=seed)
-    else:
-        seed = case[1]
-        truth = random_params(seed, 2 if seed == 11 else None).model_copy(
-            update={"migration_min": 1.0, "migration_max": 1.0})
-        fibers = generate(truth, Sample(length=1.0), seed=3)
-    return fit_yarn(MeasuredSample(fibers), FitOptions(validate_fit=False)).params, truth, 1.0
+        return (*test_roundtrip.roundtrip_fit(*case[1:]), 1.0)
+    return (*test_roundtrip.no_migration_fit(case[1]), 1.0)
 
 
 def run(named: tuple[str, tuple]) -> dict:

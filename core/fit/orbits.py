@@ -64,6 +64,10 @@ class _Orbits:
         self.count = np.bincount(self.seg, minlength=self.n).astype(np.float64)
         self.vertex = np.ones(len(self.z))
 
+    def kept(self) -> np.ndarray:
+        """Per fiber, the number of its vertices still in the fit."""
+        return np.bincount(self.seg, self.vertex, self.n)
+
     def _sum(self, v: np.ndarray) -> np.ndarray:
         v = v * self.vertex
         return np.bincount(self.seg, v.real, self.n) + 1j * np.bincount(self.seg, v.imag, self.n)
@@ -79,7 +83,7 @@ class _Orbits:
         fv = f[self.seg] * self.vertex
         g = [np.exp(1j * (k + q) * self.z), np.exp(1j * (k - q) * self.z)]
         d = [np.ones_like(self.w), self.z.astype(np.complex128), np.exp(1j * k * self.z) * self.turn]
-        n = np.bincount(self.seg, self.vertex, self.n)
+        n = self.kept()
         # per-fiber Gram blocks (Hermitian): G^H G, G^H D, G^H w
         gg = np.empty((self.n, 2, 2), np.complex128)
         gg[:, 0, 0] = n
@@ -165,7 +169,7 @@ def _refit(fibers: Curves, ply: np.ndarray, helix: PlyHelix, rounds: int, outlie
                                 "xatol": 1e-4 * abs(kq[0]), "fatol": 1e-10, "maxiter": 200})
         kq = res.x
         _, x, per_fiber, orbit = orbits.solve(kq[0], kq[1], weight, slack)
-        mse = per_fiber / np.maximum(np.bincount(orbits.seg, orbits.vertex, orbits.n), 1)
+        mse = per_fiber / np.maximum(orbits.kept(), 1)
         on = weight > 0
         noise = max(float(np.sum(per_fiber[on]) / vertices), 1e-12 * amplitude)
         amplitude = float(np.mean(np.abs(orbit[on]) ** 2))

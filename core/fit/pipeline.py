@@ -269,7 +269,6 @@ def fit_yarn(samples: MeasuredSample | Sequence[MeasuredSample], options: FitOpt
                                 slopes_z=[], slopes_theta=[], hair_extent=0.0))
     loops += len(reg_loops)
     fa = flyaway_params(fly_parts, total, K, b)
-    clock.done("flyaways")
 
     params = YarnParams(
         plies=K, fibers_per_ply=int(min(m, 5000)), ply_radius=2.0 * rho,
@@ -287,6 +286,7 @@ def fit_yarn(samples: MeasuredSample | Sequence[MeasuredSample], options: FitOpt
     share = detectable_share(params, min(float(lengths.mean()), 2.0)) if reg_loops else 1.0
     unseen = len(reg_loops) * (1.0 / max(share, 0.5) - 1.0)
     params = params.model_copy(update={"loop_density": params.loop_density + unseen / (total * K)})
+    clock.done("flyaways")
 
     rep.update(fit_report.stage_report(
         prepared=prepared, cloud=cloud, ellipse0=(ex0, ey0), scale=dens.scale, twist_rms=twist_rms,

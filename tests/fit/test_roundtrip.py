@@ -13,7 +13,7 @@ import pytest
 from core.fit import FitOptions, MeasuredSample, fit_yarn
 from core.fit.degrade import degrade
 from core.generate import generate
-from core.model import Sample
+from core.model import Sample, YarnParams
 from tests.fit.acceptance import assert_accepted
 from tests.fit.random_yarns import random_params
 
@@ -22,14 +22,18 @@ CASES = [("clean", 11, 2), ("clean", 1, 3), ("clean", 4, 4), ("degraded", 6, 3),
 CASES += [("clean", seed, None) for seed in (2, 3, 5, 7, 8, 9, 10, 13, 14, 16, 17, 19)]
 CASES += [("clean", 6, 3), ("clean", 12, 2)] + [("degraded", seed, None) for seed in (14, 15, 16, 17)]
 
-@pytest.mark.parametrize(("mode", "seed", "plies"), CASES)
-def test_roundtrip(mode: str, seed: int, plies: int) -> None:
+def roundtrip_fit(mode: str, seed: int, plies: int | None) -> tuple[YarnParams, YarnParams]:
+    """(fit, truth) of one round trip of CASES."""
     truth = random_params(seed, plies)
     fibers = generate(truth, Sample(length=1.0), seed=seed)
     if mode == "degraded":
         fibers = degrade(fibers, seed=seed)
-    fit = fit_yarn(MeasuredSample(fibers), FitOptions(validate_fit=False)).params
-    assert_accepted(fit, truth, set())
+    return fit_yarn(MeasuredSample(fibers), FitOptions(validate_fit=False)).params, truth
+
+
+@pytest.mark.parametrize(("mode", "seed", "plies"), CASES)
+def test_roundtrip(mode: str, seed: int, plies: int) -> None:
+    assert_accepted(*roundtrip_fit(mode, seed, plies), set())
 
 
 # yarns without migration (R_min = R_max = 1): Eqs. 7-8 must find R_min 1 (within 0.07), and no
@@ -39,10 +43,14 @@ def test_roundtrip(mode: str, seed: int, plies: int) -> None:
 NO_MIGRATION_GAPS = {2: set(), 11: {"radial_distribution"}, 7: set()}
 
 
-@pytest.mark.parametrize("seed", sorted(NO_MIGRATION_GAPS))
-def test_roundtrip_without_migration(seed: int) -> None:
+def no_migration_fit(seed: int) -> tuple[YarnParams, YarnParams]:
+    """(fit, truth) of the random set ``seed`` with R_min = R_max = 1."""
     truth = random_params(seed, 2 if seed == 11 else None).model_copy(
         update={"migration_min": 1.0, "migration_max": 1.0})
     fibers = generate(truth, Sample(length=1.0), seed=3)
-    fit = fit_yarn(MeasuredSample(fibers), FitOptions(validate_fit=False)).params
-    assert_accepted(fit, truth, NO_MIGRATION_GAPS[seed])
+    return fit_yarn(MeasuredSample(fibers), FitOptions(validate_fit=False)).params, truth
+
+
+@pytest.mark.parametrize("seed", sorted(NO_MIGRATION_GAPS))
+def test_roundtrip_without_migration(seed: int) -> None:
+    assert_accepted(*no_migration_fit(seed), NO_MIGRATION_GAPS[seed])
