@@ -368,6 +368,8 @@ function reportSummary(report) {
   parts.push(table("Goodness of fit", [
     row("Migration error E_mig", report.migration?.error, "Eq. 7"),
     row("Density log-likelihood", report.density?.log_likelihood, "Eqs. 9–10"),
+    row("Radial distribution spread (KS)", report.density?.distribution_spread_ks,
+        "how far the fibers leave the distribution open"),
     row("Radial profile TV distance", v.profile_tv_distance, "0 = identical, 1 = disjoint"),
     row("Bounding radius, regenerated / measured", v.bounding_radius_ratio, "1 = equal"),
     v.skipped ? h("tr", {}, h("th", { scope: "row" }, "Validation"), h("td", { colspan: 2 }, v.skipped)) : null]));

@@ -1,4 +1,4 @@
-"""Stage "density": epsilon and beta of Eq. 1 by maximum likelihood (Eqs. 9-10), with the ply scale.
+"""Stage "density": epsilon and beta of Eq. 1 from the likelihood of Eqs. 9-10, with the ply scale.
 
 The fitted base radii ``R_i`` (Eqs. 7-8) follow ``p_MLE(R) = 2 R p(R) / q(eps, beta)``
 on ``[0, 1]`` (Eq. 9, 10). They were measured in units of a provisional
@@ -18,9 +18,13 @@ ellipse), and the density of Eq. 9 has its edge at ``R = 1``, so with exact
 radii assumed a handful of fibers just past the edge set lambda and bend the
 shape (eps, beta) to reach them. The likelihood therefore convolves Eq. 9
 with a relative Gaussian error of the radii, ``R_obs = lambda R (1 + delta)``,
-``delta ~ N(0, noise^2)`` (3 % by default: round trips through the generator
-put the migration fit's R_i within 2-3 % of the drawn ones at every
-quantile), which turns the edge soft by exactly that much.
+``delta ~ N(0, noise^2)``, which turns the edge soft by that much. How large
+the error is depends on the yarn: round trips put the migration fit's R_i
+within 2-3 % of the drawn ones where loops sit on the migration humps, and
+within 1 % on yarns without migration, where a fixed 3 % softens the edge
+too much (round trip seed 11 without migration: KS 0.095, and 0.018 at 1 %).
+So the error is not fixed but integrated over, 1, 2 and 3 %, with the other
+unknowns (see :func:`fit_density`).
 """
 
 from __future__ import annotations
@@ -70,26 +74,56 @@ def kolmogorov_distance(a: tuple[float, float], b: tuple[float, float]) -> float
 
 @dataclass(frozen=True)
 class DensityFit:
+    """The estimate, its scale, and how well the radii determine the distribution.
+
+    ``spread`` is the posterior mean of the Kolmogorov distance between the
+    estimate's radial distribution and the ones the radii leave plausible:
+    a figure for how far a fit of this many fibers can be trusted.
+    ``log_likelihood`` is that of the estimate at the most probable radius error.
+    """
+
     epsilon: float
     beta: float
     scale: float
     log_likelihood: float
     samples: int
+    spread: float = 0.0
+    noise: float = 0.0
 
 
-_NOISE_NODES, _NOISE_WEIGHTS = np.polynomial.legendre.leggauss(96)
-_RN = 0.5 * (_NOISE_NODES + 1.0)
-_WN = 0.5 * _NOISE_WEIGHTS
+def _error_nodes(noise: float) -> tuple[np.ndarray, np.ndarray]:
+    """Quadrature radii and weights for the convolution with a relative error ``noise``.
+
+    The kernel has the same width ``noise`` in log R everywhere, so the nodes
+    are evenly spaced in log R, one per ``noise`` (the midpoint rule is exact
+    to ~1e-9 for a Gaussian sampled at its own width), from R = 0.005 (below
+    which Eq. 9 holds ~1e-5 of the fibers) to the edge at R = 1.
+    """
+    if noise not in _NODES_CACHE:
+        lo = np.log(0.005)
+        n = int(np.ceil(-lo / noise))
+        u = lo + (np.arange(n) + 0.5) * (-lo / n)
+        R = np.exp(u)
+        _NODES_CACHE[noise] = (R, R * (-lo / n))
+    return _NODES_CACHE[noise]
+
+
+_NODES_CACHE: dict[float, tuple[np.ndarray, np.ndarray]] = {}
 
 
 def _observed_pdf(x: np.ndarray, eps: float, beta: float, noise: float) -> np.ndarray:
     """Density of ``R (1 + delta)``, R ~ Eq. 9, delta ~ N(0, noise^2); Eq. 9 itself for noise 0."""
     if noise <= 0:
         return np.where(x <= 1.0, 2.0 * x * _p(x, eps, beta) / _q(eps, beta), 0.0)
-    prior = _WN * 2.0 * _RN * _p(_RN, eps, beta) / _q(eps, beta)
-    z = (x[:, None] / _RN[None, :] - 1.0) / noise
-    kernel = np.exp(-0.5 * z * z) / (np.sqrt(2.0 * np.pi) * noise * _RN[None, :])
-    return kernel @ prior
+    R, w = _error_nodes(noise)
+    return _noise_kernel(x, noise) @ (w * 2.0 * R * _p(R, eps, beta) / _q(eps, beta))
+
+
+def _noise_kernel(x: np.ndarray, noise: float) -> np.ndarray:
+    """``k[v, j]``: density of observing ``x[v]`` from the quadrature radius ``j`` of ``noise``."""
+    R, _ = _error_nodes(noise)
+    z = (x[:, None] / R[None, :] - 1.0) / noise
+    return np.exp(-0.5 * z * z) / (np.sqrt(2.0 * np.pi) * noise * R[None, :])
 
 
 def _nll(params: np.ndarray, R: np.ndarray, weights: np.ndarray, outliers: float, top: float,
@@ -100,44 +134,145 @@ def _nll(params: np.ndarray, R: np.ndarray, weights: np.ndarray, outliers: float
     return float(-np.sum(weights * np.log(np.maximum(val, 1e-300))))
 
 
-def fit_density(radii: np.ndarray, fit_scale: bool = True, outliers: float = 0.02,
-                noise: float = 0.03, weights: np.ndarray | None = None) -> DensityFit:
-    """MLE of (eps, beta) and, if ``fit_scale``, of the scale lambda of the radii (Eqs. 9-10).
+# The posterior's grid over (eps, beta): eps in steps of 0.02, beta in steps of 0.05 up to 1, then
+# coarser; uniform over these points is the prior (dense where Table 2's yarns lie, beta 0.2-0.7,
+# thinning towards the steep profiles beyond beta 3 that hardly differ from each other).
+_EPS_GRID = np.linspace(0.0, 0.5, 26)
+_BETA_GRID = np.concatenate([np.linspace(0.0, 1.0, 21), np.linspace(1.1, 3.0, 12), [3.5, 4, 5, 6, 8, 10]])
+_PAIRS = np.array([(e, b) for e in _EPS_GRID for b in _BETA_GRID])
+_CDF_R = np.linspace(0.0, 1.0, 201)
+# the scales tried, times the 95th percentile of the radii: Eq. 9 puts its own 95th percentile
+# between 0.85 (steep profiles) and 0.975 (the uniform disc), and the radius error moves it by a few %
+_SCALE_STEPS = np.linspace(0.95, 1.3, 29)
+_BINS = 1000
+# log R / scale where the tables hold the observed densities: steps of a quarter of the
+# smallest radius error, so linear interpolation is good to a few tenths of a percent
+_LOG_X = np.arange(np.log(0.005), np.log(1.5), 0.0025)
 
-    Several starts guard against the local optima the paper mentions: the
-    exact-radius likelihood (fast) from nine starts, then the likelihood
-    with the radii's relative error ``noise`` (see the module notes) from its
-    best three. The likelihood mixes in a small uniform share ``outliers``
-    (over ``[0, max R]``): without it a single fiber given to the wrong ply
-    would set the scale (``lambda >= max R``), and every e_X, e_Y with it.
-    ``weights`` (one per radius, default 1) weigh each radius's log-likelihood:
-    the pipeline gives each curve its share of the sample's length, so that
-    the pieces of one broken fiber count as one draw of R between them.
+
+def _pair_cdfs() -> np.ndarray:
+    """Every grid pair's CDF on ``_CDF_R``."""
+    if "cdf" not in _TABLES:
+        _TABLES["cdf"] = np.array([radial_cdf(_CDF_R, e, b) for e, b in _PAIRS])
+    return _TABLES["cdf"]
+
+
+def _pair_densities(noise: float) -> np.ndarray:
+    """Every grid pair's observed density (Eq. 9 with the radius error ``noise``) on ``_LOG_X``.
+
+    ``(len(_LOG_X), pairs)``, float32: the grid's likelihoods interpolate it
+    instead of convolving anew at every scale (the table costs one product).
+    """
+    if noise not in _TABLES:
+        R, w = _error_nodes(noise)
+        base = np.clip((_E - np.exp(R)) / (_E - 1.0), 0.0, 1.0)
+        shape = (1.0 - 2.0 * _PAIRS[:, 0]) * base[:, None] ** _PAIRS[:, 1] + _PAIRS[:, 0]
+        weights = (w * 2.0 * R)[:, None] * shape / _pair_q()
+        _TABLES[noise] = (_noise_kernel(np.exp(_LOG_X), noise) @ weights).astype(np.float32)
+    return _TABLES[noise]
+
+
+def _pair_q() -> np.ndarray:
+    if "q" not in _TABLES:
+        _TABLES["q"] = np.array([_q(e, b) for e, b in _PAIRS])
+    return _TABLES["q"]
+
+
+_TABLES: dict = {}
+
+
+def _grid_log_likelihood(R: np.ndarray, W: np.ndarray, scales: np.ndarray, noise: float,
+                         outliers: float, top: float) -> np.ndarray:
+    """Log-likelihood of every (scale, grid pair): shape ``(len(scales), len(_PAIRS))``."""
+    out = np.empty((len(scales), len(_PAIRS)))
+    table = _pair_densities(noise) if noise > 0 else None
+    for a, lam in enumerate(scales):
+        x = R / lam
+        if table is not None:
+            t = np.clip((np.log(x) - _LOG_X[0]) / (_LOG_X[1] - _LOG_X[0]), 0.0, len(_LOG_X) - 1.001)
+            i = t.astype(np.int64)
+            f = (t - i)[:, None]
+            val = (1.0 - f) * table[i] + f * table[i + 1]
+        else:
+            base = np.clip((_E - np.exp(np.clip(x, 0.0, 1.0))) / (_E - 1.0), 0.0, 1.0)
+            shape = (1.0 - 2.0 * _PAIRS[:, 0]) * base[:, None] ** _PAIRS[:, 1] + _PAIRS[:, 0]
+            val = np.where(x[:, None] <= 1.0, 2.0 * x[:, None] * shape / _pair_q(), 0.0)
+        val = (1.0 - outliers) * val / lam + outliers / top
+        out[a] = W @ np.log(np.maximum(val, 1e-300))
+    return out
+
+
+def _binned(R: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Radii summed into ``_BINS`` bins of their range when there are more (the grid's cost)."""
+    if len(R) <= _BINS:
+        return R, W
+    edges = np.linspace(0.0, R.max() * (1 + 1e-9), _BINS + 1)
+    idx = np.minimum(np.searchsorted(edges, R, side="right") - 1, _BINS - 1)
+    mass = np.bincount(idx, W, _BINS)
+    mean = np.bincount(idx, W * R, _BINS) / np.maximum(mass, 1e-300)
+    keep = mass > 0
+    return mean[keep], mass[keep]
+
+
+def _nearest_pair(target: np.ndarray, start: np.ndarray) -> np.ndarray:
+    """The (eps, beta) whose CDF lies nearest ``target`` (largest gap), refined from ``start``."""
+    def gap(x: np.ndarray) -> float:
+        return float(np.max(np.abs(radial_cdf(_CDF_R, *_clip_pair(x)) - target)))
+
+    return _clip_pair(minimize(gap, start, method="Nelder-Mead",
+                               options={"xatol": 1e-3, "fatol": 1e-4}).x)
+
+
+def _clip_pair(x: np.ndarray) -> np.ndarray:
+    return np.array([np.clip(x[0], 0.0, 0.5), np.clip(x[1], 0.0, 30.0)])
+
+
+def fit_density(radii: np.ndarray, fit_scale: bool = True, outliers: float = 0.01,
+                noises: tuple[float, ...] = (0.01, 0.02, 0.03),
+                weights: np.ndarray | None = None) -> DensityFit:
+    """(eps, beta) of Eqs. 9-10 and, if ``fit_scale``, the scale lambda of the radii.
+
+    A few hundred radii determine the distribution far better than they
+    determine (eps, beta, lambda) one by one: the likelihood is nearly flat
+    along a ridge where a smaller scale and a flatter profile (or a larger
+    scale and a steeper one) fit equally well, and its maximum jumps along
+    the ridge with a fiber or two (cotton2's 108 exact radii: lambda 0.97,
+    KS 0.118 and lambda 1.00, KS 0.068 are 0.4 nats apart). So the estimate
+    is the posterior's, not the maximum's: the likelihood is evaluated on a
+    grid of (eps, beta) pairs, of scales (0.95-1.3 x the radii's 95th
+    percentile, in steps of 1.25 %) and of the radius errors ``noises`` (see the module notes: the
+    measured radii carry 1-3 % depending on loops and migration), all with
+    uniform weights; the estimate's scale is the posterior mean of lambda,
+    and its (eps, beta) the pair whose distribution lies nearest (largest
+    CDF gap) to the posterior mean of the distributions. The likelihood
+    mixes in a small uniform share ``outliers`` (over ``[0, max R]``), so a
+    fiber given to the wrong ply cannot set the scale on its own.
+    ``weights`` (one per radius, default 1) weigh each radius's log-likelihood
+    as its share of one draw of R, so they sum to the number of fibers the
+    radii stand for: the pipeline gives each curve its share of the sample's
+    length, and the pieces of one broken fiber count as one draw between them.
     """
     R = np.asarray(radii, dtype=np.float64)
     W = np.ones_like(R) if weights is None else np.asarray(weights, dtype=np.float64)
     ok = np.isfinite(R) & (R > 0) & np.isfinite(W) & (W > 0)
     R, W = R[ok], W[ok]
-    W = W * (len(W) / W.sum())
-    top = float(R.max())
-    best = None
-    q95 = float(np.quantile(R, 0.95))
     if not fit_scale:
         R = np.minimum(R, 1.0)
-        top = 1.0
-    lo = 0.85 * q95 if noise > 0 else q95
-    bounds = [(0.0, 0.5), (0.0, 30.0), (lo, 1.5 * top) if fit_scale else (1.0, 1.0)]
-    lam0 = q95 * 1.05 if fit_scale else 1.0
-    exact = []
-    for eps0 in (0.02, 0.2, 0.4):
-        for beta0 in (0.3, 1.0, 3.0):
-            exact.append(minimize(_nll, np.array([eps0, beta0, lam0]), args=(R, W, outliers, top, 0.0),
-                                  method="L-BFGS-B", bounds=bounds))
-    exact.sort(key=lambda sol: sol.fun)
-    best = exact[0]
-    if noise > 0:
-        noisy = [minimize(_nll, sol.x, args=(R, W, outliers, top, noise), method="L-BFGS-B", bounds=bounds)
-                 for sol in exact[:3]]
-        best = min(noisy, key=lambda sol: sol.fun)
-    eps, beta, lam = best.x
-    return DensityFit(float(eps), float(beta), float(lam), float(-best.fun), len(R))
+    top = float(R.max()) if fit_scale else 1.0
+    noises = tuple(sorted(noises))
+    scales = float(np.quantile(R, 0.95)) * _SCALE_STEPS if fit_scale else np.ones(1)
+    Rb, Wb = _binned(R, W)
+    ll = np.stack([_grid_log_likelihood(Rb, Wb, scales, nz, outliers, top) for nz in noises])
+    post = np.exp(ll - ll.max())
+    post /= post.sum()
+    cdfs = _pair_cdfs()
+    marginal = post.sum(axis=(0, 1))
+    mean_cdf = marginal @ cdfs
+    start = _PAIRS[int(np.argmin(np.max(np.abs(cdfs - mean_cdf), axis=1)))]
+    eps, beta = _nearest_pair(mean_cdf, start)
+    lam = float(post.sum(axis=(0, 2)) @ scales)
+    cdf = radial_cdf(_CDF_R, eps, beta)
+    spread = float(marginal @ np.max(np.abs(cdfs - cdf), axis=1))
+    noise = noises[int(np.argmax(post.sum(axis=(1, 2))))]
+    loglik = -_nll(np.array([eps, beta, lam]), R, W, outliers, top, noise)
+    return DensityFit(float(eps), float(beta), lam, float(loglik), len(R), spread, noise)

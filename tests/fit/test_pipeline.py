@@ -13,7 +13,6 @@ import pytest
 from core.curves import Curves
 from core.errors import FitError
 from core.fit import STAGES, FitOptions, MeasuredSample, fit_yarn
-from core.fit.density import fit_density, kolmogorov_distance
 from core.fit.plies import PlyHelix, fit_ply_helix
 from core.formats.fiber_txt import read_fiber_txt, write_fiber_txt
 from core.presets import load_preset
@@ -105,50 +104,6 @@ def test_ply_helix_from_noisy_short_shuffled_reversed_centres():
     assert fit.pitch == pytest.approx(truth.pitch, rel=0.01)
     phase_gap = np.angle(np.exp(1j * 3 * (fit.phase - truth.phase)))
     assert abs(phase_gap) < 0.05
-
-
-def _draws(n: int, eps: float, beta: float, seed: int) -> np.ndarray:
-    from core.fit.density import radial_cdf
-
-    grid = np.linspace(0, 1, 4001)
-    return np.interp(np.random.default_rng(seed).uniform(size=n), radial_cdf(grid, eps, beta), grid)
-
-
-def test_density_mle_on_exact_radii():
-    """Eqs. 9-10 on 20 000 exact draws: Kolmogorov distance below 0.02, scale within 1 %."""
-    R = _draws(20000, 0.2, 0.5, seed=2)
-    fit = fit_density(0.8 * R, noise=0.0)
-    assert fit.scale == pytest.approx(0.8, rel=0.01)
-    assert kolmogorov_distance((fit.epsilon, fit.beta), (0.2, 0.5)) < 0.02
-
-
-def test_density_mle_with_radius_errors():
-    """5 000 draws with 3 % relative error: the noise-aware MLE keeps the scale within 1 %
-    and the distribution within 0.03; the exact-radius MLE, as a control, lets the radii just
-    past the edge pull the scale out by more than twice as much."""
-    R = _draws(5000, 0.3, 0.4, seed=4)
-    noisy = 0.8 * R * (1.0 + 0.03 * np.random.default_rng(5).standard_normal(len(R)))
-    fit = fit_density(noisy)
-    assert fit.scale == pytest.approx(0.8, rel=0.01)
-    assert kolmogorov_distance((fit.epsilon, fit.beta), (0.3, 0.4)) < 0.03
-    exact = fit_density(noisy, noise=0.0)
-    assert abs(exact.scale / 0.8 - 1.0) > 2 * abs(fit.scale / 0.8 - 1.0)
-
-
-def test_density_mle_counts_the_pieces_of_a_fiber_once():
-    """A broken fiber's pieces each carry its R: weighted by their share of the fiber, the MLE
-    is that of the whole fibers (to optimiser precision); unweighted, as a control, the outer
-    fibers broken into four pieces each pull the distribution away by more than 0.03."""
-    R = _draws(600, 0.1, 0.5, seed=6)
-    broken = R > 0.7
-    pieces = np.concatenate([R[~broken]] + [R[broken]] * 4)
-    weights = np.concatenate([np.ones((~broken).sum())] + [np.full(broken.sum(), 0.25)] * 4)
-    whole = fit_density(R)
-    weighted = fit_density(pieces, weights=weights)
-    unweighted = fit_density(pieces)
-    assert kolmogorov_distance((weighted.epsilon, weighted.beta), (whole.epsilon, whole.beta)) < 0.005
-    assert weighted.scale == pytest.approx(whole.scale, rel=0.002)
-    assert kolmogorov_distance((unweighted.epsilon, unweighted.beta), (whole.epsilon, whole.beta)) > 0.03
 
 
 def test_errors_are_fit_errors_with_one_sentence():

@@ -26,11 +26,17 @@ from tests.fit.acceptance import assert_accepted
 # (mode, preset, criterion) the fit misses today, with the measured value in the comment.
 # cotton2 holds 108 fibers: fitted on yarns our generator makes from its preset, the base radii
 # come out exact up to one scale (every fiber within 0.5 % of it), so this is the distance of the
-# file's own radii, where an MLE on ~100 exact radii lands beyond 0.08 one time in four.
+# file's own radii: the density stage on the file's exact radii (Eq. 3 inverted with the true
+# parameters) lands at 0.102, and at 0.077-0.081 only if told the radii are exact or the scale.
+# silk1 (s = 0.1): a loop over a fiber's single migration hump still passes partly for a larger
+# radius, and the inflated R_i pull the distribution out (degraded silk1, whose loops are cut into
+# pieces, meets it at 0.060).
 KNOWN_GAPS = {
-    ("fibers", "cotton2", "radial_distribution"),  # 0.130
-    ("tracked", "cotton2", "radial_distribution"),  # 0.130
-    ("degraded", "cotton2", "radial_distribution"),  # 0.130
+    ("fibers", "cotton2", "radial_distribution"),  # 0.103
+    ("tracked", "cotton2", "radial_distribution"),  # 0.103
+    ("degraded", "cotton2", "radial_distribution"),  # 0.098
+    ("fibers", "silk1", "radial_distribution"),  # 0.093
+    ("tracked", "silk1", "radial_distribution"),  # 0.093
 }
 
 

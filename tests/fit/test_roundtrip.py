@@ -38,9 +38,9 @@ def test_roundtrip(mode: str, seed: int, plies: int) -> None:
 
 # yarns without migration (R_min = R_max = 1): Eqs. 7-8 must find R_min 1 (within 0.07), and no
 # loops, as the generator draws none on them (no interior maximum to lift). Seed 11 (2 plies, 208
-# fibers) misses KS (0.095): the density stage's 3 % radius error is too wide for radii this
-# exact, and even the drawn radii through it land at 0.070 (0.020 without it)
-NO_MIGRATION_GAPS = {2: set(), 11: {"radial_distribution"}, 7: set()}
+# fibers) has radii exact to ~1 %: a fixed 3 % radius error in the density stage put it at KS 0.095;
+# with the error read from the radii it lands at 0.019
+NO_MIGRATION_GAPS = {2: set(), 11: set(), 7: set()}
 
 
 def no_migration_fit(seed: int) -> tuple[YarnParams, YarnParams]:
