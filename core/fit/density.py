@@ -22,7 +22,8 @@ with a relative Gaussian error of the radii, ``R_obs = lambda R (1 + delta)``,
 the error is depends on the yarn: round trips put the migration fit's R_i
 within 2-3 % of the drawn ones where loops sit on the migration humps, and
 within 1 % on yarns without migration, where a fixed 3 % softens the edge
-too much (round trip seed 11 without migration: KS 0.095, and 0.018 at 1 %).
+too much (round trip seed 11 without migration: KS 0.095; 0.019 with the
+error integrated over).
 So the error is not fixed but integrated over, 1, 2 and 3 %, with the other
 unknowns (see :func:`fit_density`).
 """
@@ -236,8 +237,9 @@ def fit_density(radii: np.ndarray, fit_scale: bool = True, outliers: float = 0.0
     determine (eps, beta, lambda) one by one: the likelihood is nearly flat
     along a ridge where a smaller scale and a flatter profile (or a larger
     scale and a steeper one) fit equally well, and its maximum jumps along
-    the ridge with a fiber or two (cotton2's 108 exact radii: lambda 0.97,
-    KS 0.118 and lambda 1.00, KS 0.068 are 0.4 nats apart). So the estimate
+    the ridge with a fiber or two (cotton2's 108 exact radii, exact-radius
+    likelihood: lambda 0.97, KS 0.118 and lambda 1.00, KS 0.068 are 0.4 nats
+    apart). So the estimate
     is the posterior's, not the maximum's: the likelihood is evaluated on a
     grid of (eps, beta) pairs, of scales (0.95-1.3 x the radii's 95th
     percentile, in steps of 1.25 %) and of the radius errors ``noises`` (see the module notes: the
