@@ -35,6 +35,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
+from core.errors import FitError
+
 __all__ = ["DensityFit", "fit_density", "radial_pdf", "radial_cdf", "kolmogorov_distance"]
 
 _NODES, _WEIGHTS = np.polynomial.legendre.leggauss(200)
@@ -239,25 +241,27 @@ def fit_density(radii: np.ndarray, fit_scale: bool = True, outliers: float = 0.0
     scale and a steeper one) fit equally well, and its maximum jumps along
     the ridge with a fiber or two (cotton2's 108 exact radii, exact-radius
     likelihood: lambda 0.97, KS 0.118 and lambda 1.00, KS 0.068 are 0.4 nats
-    apart). So the estimate
-    is the posterior's, not the maximum's: the likelihood is evaluated on a
-    grid of (eps, beta) pairs, of scales (0.95-1.3 x the radii's 95th
-    percentile, in steps of 1.25 %) and of the radius errors ``noises`` (see the module notes: the
-    measured radii carry 1-3 % depending on loops and migration), all with
-    uniform weights; the estimate's scale is the posterior mean of lambda,
-    and its (eps, beta) the pair whose distribution lies nearest (largest
-    CDF gap) to the posterior mean of the distributions. The likelihood
-    mixes in a small uniform share ``outliers`` (over ``[0, max R]``), so a
-    fiber given to the wrong ply cannot set the scale on its own.
-    ``weights`` (one per radius, default 1) weigh each radius's log-likelihood
-    as its share of one draw of R, so they sum to the number of fibers the
-    radii stand for: the pipeline gives each curve its share of the sample's
-    length, and the pieces of one broken fiber count as one draw between them.
+    apart). So the estimate is the posterior's, not the maximum's. The
+    likelihood is evaluated on a grid of (eps, beta) pairs, of scales
+    (0.95-1.3 x the radii's 95th percentile, in steps of 1.25 %) and of the
+    radius errors ``noises`` (see the module notes: the measured radii carry
+    1-3 % depending on loops and migration), all with uniform weights. The
+    estimate's scale is the posterior mean of lambda, and its (eps, beta)
+    the pair whose distribution lies nearest (largest CDF gap) to the
+    posterior mean of the distributions. The likelihood mixes in a small
+    uniform share ``outliers`` (over ``[0, max R]``), so a fiber given to the
+    wrong ply cannot set the scale on its own. ``weights`` (one per radius,
+    default 1) weigh each radius's log-likelihood as its share of one draw
+    of R, so they sum to the number of fibers the radii stand for: the
+    pipeline gives each curve its share of the sample's length, and the
+    pieces of one broken fiber count as one draw between them.
     """
     R = np.asarray(radii, dtype=np.float64)
     W = np.ones_like(R) if weights is None else np.asarray(weights, dtype=np.float64)
     ok = np.isfinite(R) & (R > 0) & np.isfinite(W) & (W > 0)
     R, W = R[ok], W[ok]
+    if len(R) < 2:
+        raise FitError(f"the density fit needs at least 2 finite positive radii, got {len(R)}")
     if not fit_scale:
         R = np.minimum(R, 1.0)
     top = float(R.max()) if fit_scale else 1.0

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from core.errors import FitError
 from core.fit.density import fit_density, kolmogorov_distance
 
 
@@ -111,3 +112,8 @@ def test_spread_shrinks_with_the_number_of_fibers() -> None:
     few = fit_density(_samples(1, 100, 0.2, 0.5, 0.02, seed=50)[0]).spread
     many = fit_density(_samples(1, 3000, 0.2, 0.5, 0.02, seed=50)[0]).spread
     assert few > 3.0 * many
+
+
+def test_too_few_radii_is_a_fit_error() -> None:
+    with pytest.raises(FitError, match="at least 2 finite positive radii, got 1"):
+        fit_density(np.array([0.5, np.nan, -1.0]))
