@@ -94,6 +94,7 @@ def _run(args: argparse.Namespace) -> int:
 
         write_plots(result.report, args.plots)
     total = sum(result.timings.values())
+    spread = result.report["density"]["distribution_spread_ks"]
     print(f"fitted {result.params.plies} plies x {result.params.fibers_per_ply} fibers in {total:.1f} s "
-          f"-> {out}", file=sys.stderr)
+          f"-> {out} (radial distribution open to KS {spread:.2f})", file=sys.stderr)
     return 0

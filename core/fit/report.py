@@ -177,6 +177,6 @@ def write_plots(report: dict, directory: str | Path) -> list[Path]:
         axes[1].plot(d["pdf"]["R"], d["pdf"]["p"], label="Eq. 9 fit")
         axes[1].set_xlabel("R")
         axes[1].legend()
-        axes[1].set_title("fiber radii")
+        axes[1].set_title(f"fiber radii (spread KS {d['distribution_spread_ks']:.3f})")
         save(fig, "goodness_of_fit.png")
     return written

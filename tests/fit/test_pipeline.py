@@ -135,7 +135,12 @@ def test_cli_fit_writes_params_report_plots(tmp_path):
              "--report", str(rep), "--plots", str(plots))
     assert r.returncode == 0, r.stderr
     assert "ply_num: 3" in out.read_text()
-    assert json.loads(rep.read_text())["plies"]["plies"] == 3
+    report = json.loads(rep.read_text())
+    assert report["plies"]["plies"] == 3
+    # 141 fibers leave the radial distribution open by a few hundredths (Eqs. 9-10 posterior)
+    assert 0.005 < report["density"]["distribution_spread_ks"] < 0.1
+    assert report["density"]["radius_error"] in (0.01, 0.02, 0.03)
+    assert f"open to KS {report['density']['distribution_spread_ks']:.2f}" in r.stderr
     assert {p.name for p in plots.iterdir()} >= {"cross_section.png", "goodness_of_fit.png"}
 
 

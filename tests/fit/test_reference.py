@@ -26,8 +26,9 @@ from tests.fit.acceptance import assert_accepted
 # (mode, preset, criterion) the fit misses today, with the measured value in the comment.
 # cotton2 holds 108 fibers: fitted on yarns our generator makes from its preset, the base radii
 # come out exact up to one scale (every fiber within 0.5 % of it), so this is the distance of the
-# file's own radii: the density stage on the file's exact radii (Eq. 3 inverted with the true
-# parameters) lands at 0.102, and at 0.077-0.081 only if told the radii are exact or the scale.
+# file's own radii: taken exactly from its fibers (Eq. 3 inverted with the true parameters), their
+# empirical distribution lies 0.139 from the true one (108 draws land that far 2.8 % of the time),
+# and the density stage on them lands at 0.102 (0.077-0.081 if told the radii are exact or the scale).
 # silk1 (s = 0.1): a loop over a fiber's single migration hump still passes partly for a larger
 # radius, and the inflated R_i pull the distribution out (degraded silk1, whose loops are cut into
 # pieces, meets it at 0.060).
