@@ -81,7 +81,8 @@ class DensityFit:
 
     ``spread`` is the posterior mean of the Kolmogorov distance between the
     estimate's radial distribution and the ones the radii leave plausible:
-    a figure for how far a fit of this many fibers can be trusted.
+    a figure for how far a fit of this many fibers can be trusted (on
+    average: a sample that itself lies far from its truth cannot show it).
     ``log_likelihood`` is that of the estimate at the most probable radius error.
     """
 
