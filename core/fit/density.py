@@ -31,6 +31,7 @@ unknowns (see :func:`fit_density`).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cache
 
 import numpy as np
 from scipy.optimize import minimize
@@ -95,6 +96,7 @@ class DensityFit:
     noise: float = 0.0
 
 
+@cache
 def _error_nodes(noise: float) -> tuple[np.ndarray, np.ndarray]:
     """Quadrature radii and weights for the convolution with a relative error ``noise``.
 
@@ -103,16 +105,10 @@ def _error_nodes(noise: float) -> tuple[np.ndarray, np.ndarray]:
     to ~1e-9 for a Gaussian sampled at its own width), from R = 0.005 (below
     which Eq. 9 holds ~1e-5 of the fibers) to the edge at R = 1.
     """
-    if noise not in _NODES_CACHE:
-        lo = np.log(0.005)
-        n = int(np.ceil(-lo / noise))
-        u = lo + (np.arange(n) + 0.5) * (-lo / n)
-        R = np.exp(u)
-        _NODES_CACHE[noise] = (R, R * (-lo / n))
-    return _NODES_CACHE[noise]
-
-
-_NODES_CACHE: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+    lo = np.log(0.005)
+    n = int(np.ceil(-lo / noise))
+    R = np.exp(lo + (np.arange(n) + 0.5) * (-lo / n))
+    return R, R * (-lo / n)
 
 
 def _observed_pdf(x: np.ndarray, eps: float, beta: float, noise: float) -> np.ndarray:
@@ -154,35 +150,33 @@ _BINS = 1000
 _LOG_X = np.arange(np.log(0.005), np.log(1.5), 0.0025)
 
 
+@cache
 def _pair_cdfs() -> np.ndarray:
     """Every grid pair's CDF on ``_CDF_R``."""
-    if "cdf" not in _TABLES:
-        _TABLES["cdf"] = np.array([radial_cdf(_CDF_R, e, b) for e, b in _PAIRS])
-    return _TABLES["cdf"]
+    return np.array([radial_cdf(_CDF_R, e, b) for e, b in _PAIRS])
 
 
+@cache
 def _pair_densities(noise: float) -> np.ndarray:
     """Every grid pair's observed density (Eq. 9 with the radius error ``noise``) on ``_LOG_X``.
 
     ``(len(_LOG_X), pairs)``, float32: the grid's likelihoods interpolate it
     instead of convolving anew at every scale (the table costs one product).
     """
-    if noise not in _TABLES:
-        R, w = _error_nodes(noise)
-        base = np.clip((_E - np.exp(R)) / (_E - 1.0), 0.0, 1.0)
-        shape = (1.0 - 2.0 * _PAIRS[:, 0]) * base[:, None] ** _PAIRS[:, 1] + _PAIRS[:, 0]
-        weights = (w * 2.0 * R)[:, None] * shape / _pair_q()
-        _TABLES[noise] = (_noise_kernel(np.exp(_LOG_X), noise) @ weights).astype(np.float32)
-    return _TABLES[noise]
+    R, w = _error_nodes(noise)
+    weights = (w * 2.0 * R)[:, None] * _pair_p(R) / _pair_q()
+    return (_noise_kernel(np.exp(_LOG_X), noise) @ weights).astype(np.float32)
 
 
+def _pair_p(R: np.ndarray) -> np.ndarray:
+    """Eq. 1 of every grid pair at the radii ``R``: ``(len(R), pairs)``."""
+    return _p(R[:, None], _PAIRS[:, 0], _PAIRS[:, 1])
+
+
+@cache
 def _pair_q() -> np.ndarray:
-    if "q" not in _TABLES:
-        _TABLES["q"] = np.array([_q(e, b) for e, b in _PAIRS])
-    return _TABLES["q"]
-
-
-_TABLES: dict = {}
+    """Eq. 10 of every grid pair."""
+    return np.array([_q(e, b) for e, b in _PAIRS])
 
 
 def _grid_log_likelihood(R: np.ndarray, W: np.ndarray, scales: np.ndarray, noise: float,
@@ -198,9 +192,7 @@ def _grid_log_likelihood(R: np.ndarray, W: np.ndarray, scales: np.ndarray, noise
             f = (t - i)[:, None]
             val = (1.0 - f) * table[i] + f * table[i + 1]
         else:
-            base = np.clip((_E - np.exp(np.clip(x, 0.0, 1.0))) / (_E - 1.0), 0.0, 1.0)
-            shape = (1.0 - 2.0 * _PAIRS[:, 0]) * base[:, None] ** _PAIRS[:, 1] + _PAIRS[:, 0]
-            val = np.where(x[:, None] <= 1.0, 2.0 * x[:, None] * shape / _pair_q(), 0.0)
+            val = np.where(x[:, None] <= 1.0, 2.0 * x[:, None] * _pair_p(x) / _pair_q(), 0.0)
         val = (1.0 - outliers) * val / lam + outliers / top
         out[a] = W @ np.log(np.maximum(val, 1e-300))
     return out
@@ -266,7 +258,6 @@ def fit_density(radii: np.ndarray, fit_scale: bool = True, outliers: float = 0.0
     if not fit_scale:
         R = np.minimum(R, 1.0)
     top = float(R.max()) if fit_scale else 1.0
-    noises = tuple(sorted(noises))
     scales = float(np.quantile(R, 0.95)) * _SCALE_STEPS if fit_scale else np.ones(1)
     Rb, Wb = _binned(R, W)
     ll = np.stack([_grid_log_likelihood(Rb, Wb, scales, nz, outliers, top) for nz in noises])
