@@ -267,23 +267,51 @@ class HumpSums:
     rr: np.ndarray
 
 
+def fiber_ends(curves: Curves, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every curve's smallest and largest ``theta``: where its loops' ramps may end."""
+    starts = curves.offsets[:-1]
+    return np.minimum.reduceat(theta, starts), np.maximum.reduceat(theta, starts)
+
+
+def _loop_ramp(psi: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every vertex's hump ``j`` and the ramp ``h`` by which a loop on that hump lifts it.
+
+    The generator (MODEL.md, step 4) ramps a loop from the minimum before the
+    maximum ``psi = 2 pi j`` to the one after, ``sin(pi/2 (t - k0) / (k - k0))``,
+    which is ``|cos(psi / 2)|`` on a whole hump; where the fiber ends before
+    the hump's minimum, the ramp starts at the fiber's end instead. ``lo``,
+    ``hi`` are every vertex's ``psi`` at its fiber's ends. On a slow migration
+    (silk1: a 4.6 cm period on a 1 cm sample) every loop is such a truncated
+    one, and a ramp that ran on past the ends would read it as a larger R_i.
+    """
+    j = np.floor(psi / (2 * np.pi) + 0.5)
+    top = 2 * np.pi * j
+    foot = np.where(psi <= top, np.maximum(lo, top - np.pi), np.minimum(hi, top + np.pi))
+    width = np.abs(top - foot)
+    t = np.divide(np.abs(psi - foot), width, out=np.ones_like(psi), where=width > 0)
+    return j.astype(np.int64), np.sin(0.5 * np.pi * np.minimum(t, 1.0))
+
+
 def hump_sums(curves: Curves, r: np.ndarray, w: np.ndarray, theta: np.ndarray, s: float,
-              phases: int = 64) -> HumpSums:
-    """The sums of :func:`fit_loop_humps` for every phase of a grid of ``phases`` (see :class:`HumpSums`)."""
+              phases: int = 64, ends: tuple[np.ndarray, np.ndarray] | None = None) -> HumpSums:
+    """The sums of :func:`fit_loop_humps` for every phase of a grid of ``phases`` (see :class:`HumpSums`).
+
+    ``ends`` are every curve's ``theta`` where its fiber ends (default: :func:`fiber_ends`).
+    """
     seg = curves.segment_ids()
     n = len(curves)
+    lo, hi = (a[seg] for a in (fiber_ends(curves, theta) if ends is None else ends))
     grid = np.linspace(0.0, 2 * np.pi, phases, endpoint=False)
     fiber, hump, peak, whole, offset, humps = [], [], [], [], [], []
     for ph in grid:
         psi = s * theta + ph
-        j = np.floor(psi / (2 * np.pi) + 0.5).astype(np.int64)
+        j, h = _loop_ramp(psi, s * lo + ph, s * hi + ph)
         before = psi <= 2 * np.pi * j
         j0 = int(j.min())
         j -= j0
         J = int(j.max()) + 1
         key = seg * J + j
         cs = np.cos(psi)
-        h = np.abs(np.cos(0.5 * psi))
         wh = w * h
         whh = wh * h
         fiber.append(np.stack([np.bincount(seg, v, n) for v in (w, w * cs, w * cs * cs, w * r, w * r * cs)]))
@@ -297,6 +325,43 @@ def hump_sums(curves: Curves, r: np.ndarray, w: np.ndarray, theta: np.ndarray, s
         humps.append(J)
     return HumpSums(phases=grid, fiber=fiber, hump=hump, peak=peak, whole=whole, offset=offset, humps=humps,
                     rr=np.bincount(seg, w * r * r, n))
+
+
+# A fiber's R_i and its loops are told apart only where at least this share of the R_i column's
+# weight is left once the loop columns explain what they can: a piece of a broken fiber that
+# lies wholly under one loop (its ramp nearly constant) could put its radius into either.
+_SEPARABLE = 0.15
+
+
+def _humps_nnls(A, a, B, C, b, fib, min_gain: float, iterations: int) -> tuple[np.ndarray, np.ndarray]:
+    """(R_i, c_j) of the non-negative least squares of one phase, by an active set.
+
+    The normal equations are ``A R + sum_j B_j c_j = a`` and ``B_j R + C_j c_j = b_j``
+    (each hump column only overlaps its fiber's R_i column, ``fib`` maps humps
+    to fibers), so with the active humps' ``c_j`` eliminated R_i is exact.
+    Humps whose best ``c_j`` is not positive leave the set, and in the last
+    third of the ``iterations`` so do those below ``min_gain R_i``. A fiber
+    whose R_i the loops could stand in for (see ``_SEPARABLE``) keeps no loop.
+    """
+    n = len(A)
+    Ap = np.where(A > 0, A, 1.0)
+    Cp = np.where(C > 0, C, 1.0)
+
+    def solve(active):
+        u = np.where(active, B / Cp, 0.0)
+        S = A - np.bincount(fib, u * B, n)
+        T = a - np.bincount(fib, u * b, n)
+        posed = S > _SEPARABLE * Ap
+        R = np.maximum(np.where(posed, T / np.where(posed, S, 1.0), a / Ap), 0.0)
+        return R, np.where(posed[fib], (b - R[fib] * B) / Cp, 0.0)
+
+    active = C > 0
+    for it in range(iterations):
+        R, free = solve(active)
+        floor = min_gain * R[fib] if 3 * it >= 2 * iterations else 0.0
+        active = (C > 0) & (free > floor)
+    R, free = solve(active)
+    return R, np.where(active, np.maximum(free, 0.0), 0.0)
 
 
 def _solve_humps(sums: HumpSums, r_min: float, min_peak: float, min_gain: float,
@@ -318,15 +383,7 @@ def _solve_humps(sums: HumpSums, r_min: float, min_peak: float, min_gain: float,
         C = (c0 * c0 * HH + 2 * c0 * c1 * HHc + c1 * c1 * HHcc) * ((sums.peak[q] >= min_peak) & sums.whole[q])
         b = c0 * Hr + c1 * Hrc
         fib = np.arange(n * J) // J
-        Ap = np.where(A > 0, A, 1.0)
-        Cp = np.where(C > 0, C, 1.0)
-        R = a / Ap
-        c = np.zeros(n * J)
-        for it in range(iterations):
-            c = np.where(C > 0, np.maximum((b - R[fib] * B) / Cp, 0.0), 0.0)
-            if 3 * it >= 2 * iterations:
-                c[c < min_gain * R[fib]] = 0.0
-            R = np.maximum((a - np.bincount(fib, c * B, n)) / Ap, 0.0)
+        R, c = _humps_nnls(A, a, B, C, b, fib, min_gain, iterations)
         err = (sums.rr - 2 * (R * a + np.bincount(fib, c * b, n)) + R * R * A
                + 2 * R * np.bincount(fib, c * B, n) + np.bincount(fib, c * c * C, n))
         better = err < best_err
@@ -354,7 +411,8 @@ def _humps_at(curves: Curves, theta: np.ndarray, s: float, sums: HumpSums, r_min
 
 def fit_loop_humps(curves: Curves, r: np.ndarray, w: np.ndarray, theta: np.ndarray, r_min: float,
                    s: float, min_peak: float = 0.0, min_gain: float = 0.0, phases: int = 64,
-                   iterations: int = 12, sums: HumpSums | None = None) -> LoopHumps:
+                   iterations: int = 12, sums: HumpSums | None = None,
+                   ends: tuple[np.ndarray, np.ndarray] | None = None) -> LoopHumps:
     """Every fiber's R_i, theta_i0 with a loop bump on each migration hump (Eqs. 3, 8; Sec. 4.3).
 
     The generator lifts a loop over one hump of a fiber's radius ``R_i m(z)``
@@ -363,34 +421,38 @@ def fit_loop_humps(curves: Curves, r: np.ndarray, w: np.ndarray, theta: np.ndarr
     ``psi = s theta + theta_i0`` that ramp is ``|cos(psi / 2)|`` on the hump
     ``|psi - 2 pi j| <= pi``. So a fiber's radius is
     ``R_i m(psi) + sum_j c_j m(psi) |cos(psi / 2)| [hump j]`` with ``c_j = R_i g_j >= 0``,
-    linear in ``R_i`` and the ``c_j``. Where a migration period spans most of
-    a fiber, a loop looks like migration to Eq. 8 alone (``R_i`` too large,
-    ``R_min`` too low); with the bumps in the model it does not. For each
-    phase of a grid the non-negative least squares is solved by alternating
-    ``R_i`` and the ``c_j`` (each hump column only overlaps the ``R_i``
-    column), and each fiber keeps its best phase. Only humps whose centre the
+    linear in ``R_i`` and the ``c_j`` (where the fiber ends inside a hump, the
+    ramp starts at its end: :func:`_loop_ramp`). Where a migration period
+    spans most of a fiber, a loop looks like migration to Eq. 8 alone (``R_i``
+    too large, ``R_min`` too low); with the bumps in the model it does not.
+    For each phase of a grid the non-negative least squares is solved exactly
+    (:func:`_solve_humps`), and each fiber keeps its best phase. Only humps whose centre the
     fiber covers and whose largest radius reaches ``min_peak`` may carry a
     loop: the generator lifts interior maxima, and it draws loop
     peaks around the ply edge, so a bump well inside the ply is the
     generator's perturbation, not a loop. ``sums`` (:func:`hump_sums` for this
     ``s`` and ``phases``) lets a scan over R_min reuse the sums over the vertices.
     """
-    sums = hump_sums(curves, r, w, theta, s, phases) if sums is None else sums
+    sums = hump_sums(curves, r, w, theta, s, phases, ends) if sums is None else sums
     return _humps_at(curves, theta, s, sums, r_min, min_peak, min_gain, iterations)
 
 
-def _hump_model(curves: Curves, theta: np.ndarray, s: float, r_min: float, humps: LoopHumps) -> np.ndarray:
-    """The loop model's radius at every vertex: R_i m(psi) (1 + g_j |cos(psi / 2)|)."""
+def _hump_model(curves: Curves, theta: np.ndarray, s: float, r_min: float, humps: LoopHumps,
+                ends: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """The loop model's radius at every vertex: R_i m(psi) (1 + g_j h) (h: :func:`_loop_ramp`)."""
     seg = curves.segment_ids()
-    psi = s * theta + humps.phase[seg]
+    phase = humps.phase[seg]
+    psi = s * theta + phase
     m = 0.5 * (1.0 + r_min) + 0.5 * (1.0 - r_min) * np.cos(psi)
-    return humps.radius[seg] * m * (1.0 + humps.gain * np.abs(np.cos(0.5 * psi)))
+    ramp = _loop_ramp(psi, s * ends[0][seg] + phase, s * ends[1][seg] + phase)[1]
+    return humps.radius[seg] * m * (1.0 + humps.gain * ramp)
 
 
 def refit_with_loops(curves: Curves, x: np.ndarray, y: np.ndarray, k: float, fit: MigrationFit,
                      min_peak: float = 0.9, min_gain: float = 0.15, step: float = 0.04,
                      s_range: float = 0.2, s_steps: int = 9, outlier_ratio: float = 1.2,
-                     edge_floor: float = 0.8) -> tuple[MigrationFit, LoopHumps]:
+                     edge_floor: float = 0.8,
+                     half_length: float | np.ndarray | None = None) -> tuple[MigrationFit, LoopHumps]:
     """R_min, s and every R_i refitted with loops in the model (:func:`fit_loop_humps`).
 
     Eqs. 7-8 alone read a loop spanning a migration hump as migration, so
@@ -409,10 +471,22 @@ def refit_with_loops(curves: Curves, x: np.ndarray, y: np.ndarray, k: float, fit
     migration. At the optimum, vertices above ``outlier_ratio`` times the loop
     model (pieces of loops it does not explain) are dropped and the R_i
     refitted; those R_i go to the density stage.
+
+    Where ``fit.s`` is its grid's floor (a migration too slow to time), half
+    of it is scanned too: every hump centred on a fiber then reaches past both
+    its ends, as the generator's loops do on a slow migration (silk1), whose
+    ramps run from the fiber's ends to its maximum. ``half_length`` (one value
+    or one per curve) is the sample's half-length: a curve ending inside the
+    sample is a broken piece, and its loops' ramps run on to the sample's
+    ends; without it the curves' own ends are taken.
     """
     r = np.hypot(x, y)
     w = vertex_weights(curves)
     theta = abs(k) * curves.points[:, 2]
+    ends = fiber_ends(curves, theta)
+    if half_length is not None:
+        reach = abs(k) * np.broadcast_to(half_length, (len(curves),))
+        ends = (np.minimum(ends[0], -reach), np.maximum(ends[1], reach))
 
     floor = edge_floor * float(np.quantile(r, 0.95))
 
@@ -426,8 +500,11 @@ def refit_with_loops(curves: Curves, x: np.ndarray, y: np.ndarray, k: float, fit
 
     coarse = np.arange(max(fit.r_min - 2 * step, 0.0), 1.0 + 1e-9, step)
     best = (np.inf, fit.r_min, fit.s, None)
-    for s in fit.s * np.linspace(1.0 - s_range, 1.0 + s_range, s_steps):
-        sums = hump_sums(curves, r, w, theta, s, phases=32)
+    s_values = fit.s * np.linspace(1.0 - s_range, 1.0 + s_range, s_steps)
+    if fit.s <= fit.grid_s[0]:
+        s_values = np.concatenate([[0.5 * fit.s], s_values])
+    for s in s_values:
+        sums = hump_sums(curves, r, w, theta, s, phases=32, ends=ends)
         for v in coarse:
             e = scan_error(sums, v)
             if e < best[0]:
@@ -437,10 +514,10 @@ def refit_with_loops(curves: Curves, x: np.ndarray, y: np.ndarray, k: float, fit
     r_min = float(fine[int(np.argmin([scan_error(sums, v) for v in fine]))])
 
     def final(weights: np.ndarray) -> LoopHumps:
-        sums = hump_sums(curves, r, weights, theta, s, phases=64)
+        sums = hump_sums(curves, r, weights, theta, s, phases=64, ends=ends)
         return _humps_at(curves, theta, s, sums, r_min, peak_bound(sums, r_min), min_gain, 12)
 
     humps = final(w)
-    keep = r <= outlier_ratio * _hump_model(curves, theta, s, r_min, humps) + 1e-12
+    keep = r <= outlier_ratio * _hump_model(curves, theta, s, r_min, humps, ends) + 1e-12
     humps = final(w * keep)
     return replace(fit, r_min=r_min, s=s, radius=humps.radius, phase=humps.phase), humps

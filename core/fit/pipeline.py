@@ -221,16 +221,18 @@ def fit_yarn(samples: MeasuredSample | Sequence[MeasuredSample], options: FitOpt
     # each curve's share of its sample's length: the density stage counts a broken fiber once
     coverage = np.concatenate([np.minimum(z_extent(c) / p.axis.length, 1.0)
                                for c, p in zip(regular, prepared)])
+    # each curve's sample half-length: the loops of a broken piece ramp down to the fiber's ends
+    half_length = np.concatenate([np.full(len(c), 0.5 * p.axis.length) for c, p in zip(regular, prepared)])
     reg = Curves.concat(regular)
     if len(reg) < options.min_fibers:
         raise FitError(f"too few regular fibers to fit migration: {len(reg)} span a quarter "
                        f"of a fiber turn, at least {options.min_fibers} are needed")
     x, y = _xy(reg, ex0, ey0)
     k_fib, twist_rms, twisting = fit_twist(reg, x, y)
-    reg, coverage = reg.select(twisting), coverage[twisting]
+    reg, coverage, half_length = reg.select(twisting), coverage[twisting], half_length[twisting]
     x, y = _xy(reg, ex0, ey0)
     mig, kept = fit_migration(reg, x, y, k_fib)
-    mig, humps = refit_with_loops(reg, x, y, k_fib, mig)
+    mig, humps = refit_with_loops(reg, x, y, k_fib, mig, half_length=half_length)
     clock.done("migration")
 
     # -- density ---------------------------------------------------------------------------

@@ -2,7 +2,8 @@
 
 Synthetic fibers follow Eq. 3 exactly, and some carry one loop made as the
 generator makes it (MODEL.md step 4): the hump from the migration minimum
-before a maximum to the one after is scaled by 1 + g sin(pi/2 (t - k0)/(k - k0)).
+before a maximum to the one after (or to the fiber's end, where that comes
+first) is scaled by 1 + g sin(pi/2 (t - k0)/(k - k0)).
 With the migration known the model must give back every R_i and the gains
 (exact data: tolerances are the phase grid's resolution), and the scan must
 recover R_min where Eqs. 7-8 alone read the loops as migration.
@@ -28,13 +29,13 @@ def _yarn(seed: int = 0, fibers: int = 120, loop_share: float = 0.5, s: float = 
         psi = s * K * z + phase0
         r = R * (R_MIN + (1 - R_MIN) * 0.5 * (np.cos(psi) + 1))
         gain = 0.0
-        if g.uniform() < loop_share:
-            j = np.floor(psi / (2 * np.pi) + 0.5)
-            mid = int(np.clip(np.argmin(np.abs(psi - 2 * np.pi * np.median(j))), 1, 99))
-            jm = np.round(psi[mid] / (2 * np.pi))
-            hump = np.abs(psi - 2 * np.pi * jm) <= np.pi
+        top = 2 * np.pi * np.round(np.median(psi) / (2 * np.pi))
+        if g.uniform() < loop_share and psi[1] < top < psi[-2]:  # loops lift interior maxima
+            lo, hi = max(top - np.pi, psi[0]), min(top + np.pi, psi[-1])  # ramps end at the fiber's ends
+            ramp = np.where(psi <= top, np.sin(0.5 * np.pi * (psi - lo) / (top - lo)),
+                            np.sin(0.5 * np.pi * (hi - psi) / (hi - top)))
             gain = 1.08 / R - 1.0
-            r = r * np.where(hump, 1 + gain * np.abs(np.cos(0.5 * (psi - 2 * np.pi * jm))), 1.0)
+            r = r * np.where((psi >= lo) & (psi <= hi), 1 + gain * ramp, 1.0)
         phi = K * z + th0
         pts.append(np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1))
         gains.append(gain)
@@ -54,6 +55,26 @@ def test_loop_humps_give_back_radii_and_gains_of_exact_fibers():
     looped = gains > 0
     assert np.all(np.abs(fitted[looped] - gains[looped]) < 0.05 * (1 + gains[looped]))
     assert np.all(fitted[~looped] < 0.02)
+
+
+def test_loops_that_ramp_down_to_the_fiber_ends_leave_the_radii_exact():
+    """A migration period twice the fiber's length: every loop's ramp ends at the fiber's ends.
+
+    The ramp the generator draws then falls to 0 at both ends of the fiber; a
+    ramp that ran on past them to the hump's minima (as on a whole hump) reads
+    the loop's ends as a larger R_i, by over 5 % on these fibers.
+    """
+    curves, radii, gains = _yarn(seed=2, loop_share=0.5, s=0.2)
+    x, y = curves.points[:, 0], curves.points[:, 1]
+    theta = K * curves.points[:, 2]
+    args = (curves, np.hypot(x, y), vertex_weights(curves), theta, R_MIN, 0.2)
+    humps = fit_loop_humps(*args, phases=128)
+    looped = gains > 0
+    assert looped.sum() > 20
+    assert np.max(np.abs(humps.radius / radii - 1)) < 0.02
+    far = np.full(len(curves), 1e3)
+    past_ends = fit_loop_humps(*args, phases=128, ends=(-far, far))
+    assert np.median(past_ends.radius[looped] / radii[looped] - 1) > 0.05
 
 
 def test_scan_recovers_r_min_that_loops_hide_from_eq_7():
