@@ -255,15 +255,22 @@ class HumpSums:
     centre: a loop lifts an interior maximum of the fiber (MODEL.md, step 4),
     and a bump on the edge of a hump cut off by the fiber's end would fit a
     0.5 % wobble with a gain of 0.2 or more.
+
+    All phases are held at once: ``fiber`` is (5, phases, fibers); the humps
+    of phase ``q`` are ``start[q]:start[q + 1]`` of the flat ``hump`` (8, all
+    humps), ``peak`` and ``whole``, hump ``seg * humps[q] + j - offset[q]``
+    of fiber ``seg``, and ``hump_fiber`` is each hump's ``q * fibers + seg``.
     """
 
     phases: np.ndarray
-    fiber: list
-    hump: list
-    peak: list
-    whole: list
-    offset: list
-    humps: list
+    fiber: np.ndarray
+    hump: np.ndarray
+    hump_fiber: np.ndarray
+    start: np.ndarray
+    peak: np.ndarray
+    whole: np.ndarray
+    offset: np.ndarray
+    humps: np.ndarray
     rr: np.ndarray
 
 
@@ -273,23 +280,24 @@ def fiber_ends(curves: Curves, theta: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return np.minimum.reduceat(theta, starts), np.maximum.reduceat(theta, starts)
 
 
-def _loop_ramp(psi: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _loop_ramp(psi: np.ndarray, to_lo: np.ndarray, to_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Every vertex's hump ``j`` and the ramp ``h`` by which a loop on that hump lifts it.
 
     The generator (MODEL.md, step 4) ramps a loop from the minimum before the
     maximum ``psi = 2 pi j`` to the one after, ``sin(pi/2 (t - k0) / (k - k0))``,
-    which is ``|cos(psi / 2)|`` on a whole hump; where the fiber ends before
-    the hump's minimum, the ramp starts at the fiber's end instead. ``lo``,
-    ``hi`` are every vertex's ``psi`` at its fiber's ends. On a slow migration
-    (silk1: a 4.6 cm period on a 1 cm sample) every loop is such a truncated
-    one, and a ramp that ran on past the ends would read it as a larger R_i.
+    which is ``cos(d / 2)`` on a whole hump (``d = psi - 2 pi j``); where the
+    fiber ends before the hump's minimum, the ramp starts at the fiber's end
+    instead: ``cos(pi/2 |d| / w)`` with ``w`` the distance from the maximum to
+    that end. ``to_lo``, ``to_hi`` are every vertex's distance in ``psi`` to
+    its fiber's ends. On a slow migration (silk1: a 4.6 cm period on a 1 cm
+    sample) every loop is such a truncated one, and a ramp that ran on past
+    the ends would read it as a larger R_i.
     """
     j = np.floor(psi / (2 * np.pi) + 0.5)
-    top = 2 * np.pi * j
-    foot = np.where(psi <= top, np.maximum(lo, top - np.pi), np.minimum(hi, top + np.pi))
-    width = np.abs(top - foot)
-    t = np.divide(np.abs(psi - foot), width, out=np.ones_like(psi), where=width > 0)
-    return j.astype(np.int64), np.sin(0.5 * np.pi * np.minimum(t, 1.0))
+    d = psi - 2 * np.pi * j
+    width = np.minimum(np.where(d <= 0, to_lo - d, to_hi + d), np.pi)
+    ramp = np.cos(0.5 * np.pi * np.minimum(np.abs(d) / np.maximum(width, 1e-12), 1.0))
+    return j.astype(np.int64), ramp
 
 
 def hump_sums(curves: Curves, r: np.ndarray, w: np.ndarray, theta: np.ndarray, s: float,
@@ -301,11 +309,12 @@ def hump_sums(curves: Curves, r: np.ndarray, w: np.ndarray, theta: np.ndarray, s
     seg = curves.segment_ids()
     n = len(curves)
     lo, hi = (a[seg] for a in (fiber_ends(curves, theta) if ends is None else ends))
+    to_lo, to_hi = s * (theta - lo), s * (hi - theta)
     grid = np.linspace(0.0, 2 * np.pi, phases, endpoint=False)
     fiber, hump, peak, whole, offset, humps = [], [], [], [], [], []
     for ph in grid:
         psi = s * theta + ph
-        j, h = _loop_ramp(psi, s * lo + ph, s * hi + ph)
+        j, h = _loop_ramp(psi, to_lo, to_hi)
         before = psi <= 2 * np.pi * j
         j0 = int(j.min())
         j -= j0
@@ -323,7 +332,12 @@ def hump_sums(curves: Curves, r: np.ndarray, w: np.ndarray, theta: np.ndarray, s
         whole.append((np.bincount(key, before, n * J) > 0) & (np.bincount(key, ~before, n * J) > 0))
         offset.append(j0)
         humps.append(J)
-    return HumpSums(phases=grid, fiber=fiber, hump=hump, peak=peak, whole=whole, offset=offset, humps=humps,
+    humps = np.array(humps)
+    q = np.repeat(np.arange(phases), n * humps)
+    return HumpSums(phases=grid, fiber=np.stack(fiber, axis=1), hump=np.concatenate(hump, axis=1),
+                    hump_fiber=q * n + np.concatenate([np.arange(n * J) // J for J in humps]),
+                    start=np.concatenate([[0], np.cumsum(n * humps)]), peak=np.concatenate(peak),
+                    whole=np.concatenate(whole), offset=np.array(offset), humps=humps,
                     rr=np.bincount(seg, w * r * r, n))
 
 
@@ -334,64 +348,66 @@ _SEPARABLE = 0.15
 
 
 def _humps_nnls(A, a, B, C, b, fib, min_gain: float, iterations: int) -> tuple[np.ndarray, np.ndarray]:
-    """(R_i, c_j) of the non-negative least squares of one phase, by an active set.
+    """(R_i, c_j) of the non-negative least squares of one phase.
 
     The normal equations are ``A R + sum_j B_j c_j = a`` and ``B_j R + C_j c_j = b_j``
     (each hump column only overlaps its fiber's R_i column, ``fib`` maps humps
-    to fibers), so with the active humps' ``c_j`` eliminated R_i is exact.
-    Humps whose best ``c_j`` is not positive leave the set, and in the last
-    third of the ``iterations`` so do those below ``min_gain R_i``. A fiber
-    whose R_i the loops could stand in for (see ``_SEPARABLE``) keeps no loop.
+    to fibers). Given R_i every ``c_j = max(0, (b_j - B_j R_i) / C_j)``, so the
+    error is a convex piecewise quadratic in R_i alone, and Newton's method on
+    its slope (the active humps' ``c_j`` eliminated, R_i exact) reaches the
+    optimum in a few steps, at most ``iterations``. Then the humps below
+    ``min_gain R_i``, and those of a fiber whose R_i they could stand in for
+    (see ``_SEPARABLE``), are dropped and R_i solved again, until none is.
     """
     n = len(A)
     Ap = np.where(A > 0, A, 1.0)
-    Cp = np.where(C > 0, C, 1.0)
+    BC = np.where(C > 0, B / np.where(C > 0, C, 1.0), 0.0)
+    bC = np.where(C > 0, b / np.where(C > 0, C, 1.0), 0.0)
+    BB, Bb = BC * B, BC * b
 
-    def solve(active):
-        u = np.where(active, B / Cp, 0.0)
-        S = A - np.bincount(fib, u * B, n)
-        T = a - np.bincount(fib, u * b, n)
-        posed = S > _SEPARABLE * Ap
-        R = np.maximum(np.where(posed, T / np.where(posed, S, 1.0), a / Ap), 0.0)
-        return R, np.where(posed[fib], (b - R[fib] * B) / Cp, 0.0)
+    def newton(allowed):
+        active = allowed
+        for _ in range(iterations):
+            S = A - np.bincount(fib, BB * active, n)
+            R = np.maximum((a - np.bincount(fib, Bb * active, n)) / np.where(S > 0, S, 1.0), 0.0)
+            free = bC - R[fib] * BC
+            now = allowed & (free > 0)
+            if np.array_equal(now, active):
+                break
+            active = now
+        return R, free, active, S
 
-    active = C > 0
-    for it in range(iterations):
-        R, free = solve(active)
-        floor = min_gain * R[fib] if 3 * it >= 2 * iterations else 0.0
-        active = (C > 0) & (free > floor)
-    R, free = solve(active)
+    allowed = C > 0
+    for _ in range(iterations):
+        R, free, active, S = newton(allowed)
+        drop = active & ((free < min_gain * R[fib]) | (S <= _SEPARABLE * Ap)[fib])
+        if not drop.any():
+            break
+        allowed = allowed & ~drop
     return R, np.where(active, np.maximum(free, 0.0), 0.0)
 
 
 def _solve_humps(sums: HumpSums, r_min: float, min_peak: float, min_gain: float,
-                 iterations: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, list]:
-    """Best phase per fiber: (error, R_i, phase index, per-phase gains per hump) for one R_min."""
+                 iterations: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Best phase per fiber: (error, R_i, phase index, every phase's gain per hump) for one R_min."""
     c0, c1 = 0.5 * (1.0 + r_min), 0.5 * (1.0 - r_min)
     n = len(sums.rr)
-    best_err = np.full(n, np.inf)
-    radius = np.zeros(n)
-    best = np.zeros(n, np.int64)
-    gains = []
-    for q in range(len(sums.phases)):
-        S1, Sc, Scc, Sr, Src = sums.fiber[q]
-        H, Hc, Hcc, HH, HHc, HHcc, Hr, Hrc = sums.hump[q]
-        J = sums.humps[q]
-        A = c0 * c0 * S1 + 2 * c0 * c1 * Sc + c1 * c1 * Scc
-        a = c0 * Sr + c1 * Src
-        B = c0 * c0 * H + 2 * c0 * c1 * Hc + c1 * c1 * Hcc
-        C = (c0 * c0 * HH + 2 * c0 * c1 * HHc + c1 * c1 * HHcc) * ((sums.peak[q] >= min_peak) & sums.whole[q])
-        b = c0 * Hr + c1 * Hrc
-        fib = np.arange(n * J) // J
-        R, c = _humps_nnls(A, a, B, C, b, fib, min_gain, iterations)
-        err = (sums.rr - 2 * (R * a + np.bincount(fib, c * b, n)) + R * R * A
-               + 2 * R * np.bincount(fib, c * B, n) + np.bincount(fib, c * c * C, n))
-        better = err < best_err
-        best_err[better] = err[better]
-        radius[better] = R[better]
-        best[better] = q
-        gains.append(c / np.maximum(R[fib], 1e-12))
-    return np.maximum(best_err, 0.0), radius, best, gains
+    S1, Sc, Scc, Sr, Src = (v.ravel() for v in sums.fiber)
+    H, Hc, Hcc, HH, HHc, HHcc, Hr, Hrc = sums.hump
+    A = c0 * c0 * S1 + 2 * c0 * c1 * Sc + c1 * c1 * Scc
+    a = c0 * Sr + c1 * Src
+    B = c0 * c0 * H + 2 * c0 * c1 * Hc + c1 * c1 * Hcc
+    C = (c0 * c0 * HH + 2 * c0 * c1 * HHc + c1 * c1 * HHcc) * ((sums.peak >= min_peak) & sums.whole)
+    b = c0 * Hr + c1 * Hrc
+    fib = sums.hump_fiber
+    R, c = _humps_nnls(A, a, B, C, b, fib, min_gain, iterations)
+    N = len(A)
+    err = (np.tile(sums.rr, len(sums.phases)) - 2 * (R * a + np.bincount(fib, c * b, N)) + R * R * A
+           + 2 * R * np.bincount(fib, c * B, N) + np.bincount(fib, c * c * C, N)).reshape(-1, n)
+    best = np.argmin(err, axis=0)
+    cols = np.arange(n)
+    return (np.maximum(err[best, cols], 0.0), R.reshape(-1, n)[best, cols], best,
+            c / np.maximum(R[fib], 1e-12))
 
 
 def _humps_at(curves: Curves, theta: np.ndarray, s: float, sums: HumpSums, r_min: float, min_peak: float,
@@ -400,13 +416,10 @@ def _humps_at(curves: Curves, theta: np.ndarray, s: float, sums: HumpSums, r_min
     seg = curves.segment_ids()
     q = best[seg]
     psi = s * theta + sums.phases[q]
-    j = np.floor(psi / (2 * np.pi) + 0.5).astype(np.int64) - np.asarray(sums.offset)[q]
-    key = seg * np.asarray(sums.humps)[q] + j
-    gain = np.zeros(len(theta))
-    for p in np.unique(best):
-        on = q == p
-        gain[on] = gains[p][key[on]]
-    return LoopHumps(radius=radius, phase=sums.phases[best], error=err, gain=gain, hump=key)
+    j = np.floor(psi / (2 * np.pi) + 0.5).astype(np.int64) - sums.offset[q]
+    key = seg * sums.humps[q] + j
+    return LoopHumps(radius=radius, phase=sums.phases[best], error=err, gain=gains[sums.start[q] + key],
+                     hump=key)
 
 
 def fit_loop_humps(curves: Curves, r: np.ndarray, w: np.ndarray, theta: np.ndarray, r_min: float,
@@ -441,10 +454,9 @@ def _hump_model(curves: Curves, theta: np.ndarray, s: float, r_min: float, humps
                 ends: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
     """The loop model's radius at every vertex: R_i m(psi) (1 + g_j h) (h: :func:`_loop_ramp`)."""
     seg = curves.segment_ids()
-    phase = humps.phase[seg]
-    psi = s * theta + phase
+    psi = s * theta + humps.phase[seg]
     m = 0.5 * (1.0 + r_min) + 0.5 * (1.0 - r_min) * np.cos(psi)
-    ramp = _loop_ramp(psi, s * ends[0][seg] + phase, s * ends[1][seg] + phase)[1]
+    ramp = _loop_ramp(psi, s * (theta - ends[0][seg]), s * (ends[1][seg] - theta))[1]
     return humps.radius[seg] * m * (1.0 + humps.gain * ramp)
 
 
