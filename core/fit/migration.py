@@ -274,7 +274,7 @@ class HumpSums:
     rr: np.ndarray
 
 
-def fiber_ends(curves: Curves, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _fiber_ends(curves: Curves, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Every curve's smallest and largest ``theta``: where its loops' ramps may end."""
     starts = curves.offsets[:-1]
     return np.minimum.reduceat(theta, starts), np.maximum.reduceat(theta, starts)
@@ -304,11 +304,11 @@ def hump_sums(curves: Curves, r: np.ndarray, w: np.ndarray, theta: np.ndarray, s
               phases: int = 64, ends: tuple[np.ndarray, np.ndarray] | None = None) -> HumpSums:
     """The sums of :func:`fit_loop_humps` for every phase of a grid of ``phases`` (see :class:`HumpSums`).
 
-    ``ends`` are every curve's ``theta`` where its fiber ends (default: :func:`fiber_ends`).
+    ``ends`` are every curve's ``theta`` where its fiber ends (default: the curves' own ends).
     """
     seg = curves.segment_ids()
     n = len(curves)
-    lo, hi = (a[seg] for a in (fiber_ends(curves, theta) if ends is None else ends))
+    lo, hi = (a[seg] for a in (_fiber_ends(curves, theta) if ends is None else ends))
     to_lo, to_hi = s * (theta - lo), s * (hi - theta)
     grid = np.linspace(0.0, 2 * np.pi, phases, endpoint=False)
     fiber, hump, peak, whole, offset, humps = [], [], [], [], [], []
@@ -348,7 +348,7 @@ _SEPARABLE = 0.15
 
 
 def _humps_nnls(A, a, B, C, b, fib, min_gain: float, iterations: int) -> tuple[np.ndarray, np.ndarray]:
-    """(R_i, c_j) of the non-negative least squares of one phase.
+    """(R_i, c_j) of the non-negative least squares, for every fiber of every phase at once.
 
     The normal equations are ``A R + sum_j B_j c_j = a`` and ``B_j R + C_j c_j = b_j``
     (each hump column only overlaps its fiber's R_i column, ``fib`` maps humps
@@ -432,19 +432,21 @@ def fit_loop_humps(curves: Curves, r: np.ndarray, w: np.ndarray, theta: np.ndarr
     (Eq. 3), from the minimum before a maximum to the one after, by the factor
     ``1 + g sin(pi/2 (t - k0) / (k - k0))``; in the migration phase
     ``psi = s theta + theta_i0`` that ramp is ``|cos(psi / 2)|`` on the hump
-    ``|psi - 2 pi j| <= pi``. So a fiber's radius is
-    ``R_i m(psi) + sum_j c_j m(psi) |cos(psi / 2)| [hump j]`` with ``c_j = R_i g_j >= 0``,
-    linear in ``R_i`` and the ``c_j`` (where the fiber ends inside a hump, the
-    ramp starts at its end: :func:`_loop_ramp`). Where a migration period
-    spans most of a fiber, a loop looks like migration to Eq. 8 alone (``R_i``
-    too large, ``R_min`` too low); with the bumps in the model it does not.
-    For each phase of a grid the non-negative least squares is solved exactly
-    (:func:`_solve_humps`), and each fiber keeps its best phase. Only humps whose centre the
-    fiber covers and whose largest radius reaches ``min_peak`` may carry a
-    loop: the generator lifts interior maxima, and it draws loop
-    peaks around the ply edge, so a bump well inside the ply is the
-    generator's perturbation, not a loop. ``sums`` (:func:`hump_sums` for this
-    ``s`` and ``phases``) lets a scan over R_min reuse the sums over the vertices.
+    ``|psi - 2 pi j| <= pi``, and where the fiber ends inside the hump it
+    starts at that end (:func:`_loop_ramp`). So a fiber's radius is
+    ``R_i m(psi) + sum_j c_j m(psi) h_j`` with ``c_j = R_i g_j >= 0``, linear
+    in ``R_i`` and the ``c_j``. Where a migration period spans most of a
+    fiber, a loop looks like migration to Eq. 8 alone (``R_i`` too large,
+    ``R_min`` too low); with the bumps in the model it does not. For each
+    phase of a grid the non-negative least squares is solved exactly
+    (:func:`_humps_nnls`), and each fiber keeps its best phase. Only humps
+    whose centre the fiber covers and whose largest radius reaches
+    ``min_peak`` may carry a loop: the generator lifts interior maxima, and
+    it draws loop peaks around the ply edge, so a bump well inside the ply is
+    the generator's perturbation, not a loop. ``sums`` (:func:`hump_sums` for
+    this ``s`` and ``phases``) lets a scan over R_min reuse the sums over the
+    vertices; ``ends`` (every curve's ``theta`` where its fiber ends, default
+    its own ends) is where the loops' ramps stop.
     """
     sums = hump_sums(curves, r, w, theta, s, phases, ends) if sums is None else sums
     return _humps_at(curves, theta, s, sums, r_min, min_peak, min_gain, iterations)
@@ -495,7 +497,7 @@ def refit_with_loops(curves: Curves, x: np.ndarray, y: np.ndarray, k: float, fit
     r = np.hypot(x, y)
     w = vertex_weights(curves)
     theta = abs(k) * curves.points[:, 2]
-    ends = fiber_ends(curves, theta)
+    ends = _fiber_ends(curves, theta)
     if half_length is not None:
         reach = abs(k) * np.broadcast_to(half_length, (len(curves),))
         ends = (np.minimum(ends[0], -reach), np.maximum(ends[1], reach))
