@@ -61,7 +61,6 @@ class _Orbits:
         self.z = curves.points[:, 2]
         self.w = curves.points[:, 0] + 1j * curves.points[:, 1]
         self.turn = np.exp(2j * np.pi * np.asarray(ply, np.float64)[self.seg] / plies)
-        self.count = np.bincount(self.seg, minlength=self.n).astype(np.float64)
         self.vertex = np.ones(len(self.z))
 
     def kept(self) -> np.ndarray:
@@ -160,7 +159,7 @@ def _refit(fibers: Curves, ply: np.ndarray, helix: PlyHelix, rounds: int, outlie
     noise = 0.01 * amplitude
     for _ in range(rounds):
         fibers_used = max(float(weight.sum()), 1.0)
-        vertices = float(np.sum(weight * orbits.count))
+        vertices = float(np.sum(weight * orbits.kept()))
         slack = amplitude * vertices ** 2 / (noise * fibers_used)
         scale = np.abs(kq) * 0.02 + 1e-6
         res = minimize(lambda p, w=weight, c=slack: orbits.solve(p[0], p[1], w, c)[0], kq,
