@@ -126,12 +126,12 @@ def _noise_kernel(x: np.ndarray, noise: float) -> np.ndarray:
     return np.exp(-0.5 * z * z) / (np.sqrt(2.0 * np.pi) * noise * R[None, :])
 
 
-def _nll(params: np.ndarray, R: np.ndarray, weights: np.ndarray, outliers: float, top: float,
-         noise: float) -> float:
-    eps, beta, lam = params
-    val = _observed_pdf(R / lam, eps, beta, noise) / lam
-    val = (1.0 - outliers) * val + outliers / top
-    return float(-np.sum(weights * np.log(np.maximum(val, 1e-300))))
+def _mixture_log_likelihood(density: np.ndarray, weights: np.ndarray, lam: float, outliers: float,
+                            top: float) -> np.ndarray:
+    """Weighted log-likelihood of radii whose Eq. 9 density at ``R / lam`` is ``density`` (rows),
+    mixed with a uniform share ``outliers`` over ``[0, top]``."""
+    val = (1.0 - outliers) * density / lam + outliers / top
+    return weights @ np.log(np.maximum(val, 1e-300))
 
 
 # The posterior's grid over (eps, beta): eps in steps of 0.02, beta in steps of 0.05 up to 1, then
@@ -193,8 +193,7 @@ def _grid_log_likelihood(R: np.ndarray, W: np.ndarray, scales: np.ndarray, noise
             val = (1.0 - f) * table[i] + f * table[i + 1]
         else:
             val = np.where(x[:, None] <= 1.0, 2.0 * x[:, None] * _pair_p(x) / _pair_q(), 0.0)
-        val = (1.0 - outliers) * val / lam + outliers / top
-        out[a] = W @ np.log(np.maximum(val, 1e-300))
+        out[a] = _mixture_log_likelihood(val, W, lam, outliers, top)
     return out
 
 
@@ -272,5 +271,5 @@ def fit_density(radii: np.ndarray, fit_scale: bool = True, outliers: float = 0.0
     cdf = radial_cdf(_CDF_R, eps, beta)
     spread = float(marginal @ np.max(np.abs(cdfs - cdf), axis=1))
     noise = noises[int(np.argmax(post.sum(axis=(1, 2))))]
-    loglik = -_nll(np.array([eps, beta, lam]), R, W, outliers, top, noise)
+    loglik = _mixture_log_likelihood(_observed_pdf(R / lam, eps, beta, noise), W, lam, outliers, top)
     return DensityFit(float(eps), float(beta), lam, float(loglik), len(R), spread, noise)

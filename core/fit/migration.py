@@ -293,11 +293,16 @@ def _loop_ramp(psi: np.ndarray, to_lo: np.ndarray, to_hi: np.ndarray) -> tuple[n
     sample) every loop is such a truncated one, and a ramp that ran on past
     the ends would read it as a larger R_i.
     """
-    j = np.floor(psi / (2 * np.pi) + 0.5)
+    j = _hump_index(psi)
     d = psi - 2 * np.pi * j
     width = np.minimum(np.where(d <= 0, to_lo - d, to_hi + d), np.pi)
     ramp = np.cos(0.5 * np.pi * np.minimum(np.abs(d) / np.maximum(width, 1e-12), 1.0))
-    return j.astype(np.int64), ramp
+    return j, ramp
+
+
+def _hump_index(psi: np.ndarray) -> np.ndarray:
+    """The migration hump ``j`` of every phase ``psi``: the one centred on ``psi = 2 pi j``."""
+    return np.floor(psi / (2 * np.pi) + 0.5).astype(np.int64)
 
 
 def hump_sums(curves: Curves, r: np.ndarray, w: np.ndarray, theta: np.ndarray, s: float,
@@ -416,7 +421,7 @@ def _humps_at(curves: Curves, theta: np.ndarray, s: float, sums: HumpSums, r_min
     seg = curves.segment_ids()
     q = best[seg]
     psi = s * theta + sums.phases[q]
-    j = np.floor(psi / (2 * np.pi) + 0.5).astype(np.int64) - sums.offset[q]
+    j = _hump_index(psi) - sums.offset[q]
     key = seg * sums.humps[q] + j
     return LoopHumps(radius=radius, phase=sums.phases[best], error=err, gain=gains[sums.start[q] + key],
                      hump=key)

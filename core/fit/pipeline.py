@@ -218,21 +218,20 @@ def fit_yarn(samples: MeasuredSample | Sequence[MeasuredSample], options: FitOpt
         raise FitError("the regular fibers show no twist inside their plies")
     min_span = 0.25 * abs(2.0 * np.pi / k_fib)
     regular = [c.select(z_extent(c) >= min_span) for c in regular]
-    # each curve's share of its sample's length: the density stage counts a broken fiber once
-    coverage = np.concatenate([np.minimum(z_extent(c) / p.axis.length, 1.0)
-                               for c, p in zip(regular, prepared)])
-    # each curve's sample half-length: the loops of a broken piece ramp down to the fiber's ends
-    half_length = np.concatenate([np.full(len(c), 0.5 * p.axis.length) for c, p in zip(regular, prepared)])
+    # each curve's sample length: its share of it makes the density stage count a broken fiber
+    # once, and the loops of a broken piece ramp down to the sample's ends
+    sample_length = np.concatenate([np.full(len(c), p.axis.length) for c, p in zip(regular, prepared)])
     reg = Curves.concat(regular)
     if len(reg) < options.min_fibers:
         raise FitError(f"too few regular fibers to fit migration: {len(reg)} span a quarter "
                        f"of a fiber turn, at least {options.min_fibers} are needed")
     x, y = _xy(reg, ex0, ey0)
     k_fib, twist_rms, twisting = fit_twist(reg, x, y)
-    reg, coverage, half_length = reg.select(twisting), coverage[twisting], half_length[twisting]
+    reg, sample_length = reg.select(twisting), sample_length[twisting]
+    coverage = np.minimum(z_extent(reg) / sample_length, 1.0)
     x, y = _xy(reg, ex0, ey0)
     mig, kept = fit_migration(reg, x, y, k_fib)
-    mig, humps = refit_with_loops(reg, x, y, k_fib, mig, half_length=half_length)
+    mig, humps = refit_with_loops(reg, x, y, k_fib, mig, half_length=0.5 * sample_length)
     clock.done("migration")
 
     # -- density ---------------------------------------------------------------------------
