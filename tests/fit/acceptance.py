@@ -30,6 +30,8 @@ from core.model import Sample, YarnParams
 CRITERIA = ("plies", "ply_radius", "ply_pitch", "fiber_pitch", "ellipse_x", "ellipse_y",
             "fibers_per_ply", "migration_min", "migration_frequency", "radial_distribution",
             "loop_density", "hair_density", "loop_peak", "hair_tip")
+# Kolmogorov distance allowed between the fitted and the true radial distribution (Eqs. 9-10)
+RADIAL_KS_TOLERANCE = 0.08
 
 
 def _rel(a: float, b: float) -> float:
@@ -76,7 +78,7 @@ def check(fit: YarnParams, truth: YarnParams, name: str, length: float = 1.0) ->
     if name == "radial_distribution":
         ks = kolmogorov_distance((fit.density_epsilon, fit.density_beta),
                                  (truth.density_epsilon, truth.density_beta))
-        return ks <= 0.08, (f"Kolmogorov distance {ks:.3f} (eps {fit.density_epsilon:.3f} vs "
+        return ks <= RADIAL_KS_TOLERANCE, (f"Kolmogorov distance {ks:.3f} (eps {fit.density_epsilon:.3f} vs "
                             f"{truth.density_epsilon:.3f}, beta {fit.density_beta:.3f} vs "
                             f"{truth.density_beta:.3f})")
     if name == "loop_peak":

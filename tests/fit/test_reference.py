@@ -34,6 +34,8 @@ from tests.fit.acceptance import assert_accepted
 # the file's radii lie 0.080-0.105 from the true distribution, and the density stage on them lands
 # at 0.105. On yarns our generator makes from the preset (seeds 1-8), the fit lands within 0.013
 # of where the exact drawn radii land (0.017-0.091 between seeds).
+# On exact radii of that many fibers the density stage itself lands past 0.08 on 13 % (cotton2)
+# and 21 % (silk1) of samples (bench/density_floor.py).
 KNOWN_GAPS = {
     ("fibers", "cotton2", "radial_distribution"),  # 0.103
     ("tracked", "cotton2", "radial_distribution"),  # 0.103
