@@ -7,7 +7,7 @@ nine reference yarns from fibers alone, with tracked centres and degraded),
 the sets without migration); FILTER keeps the cases whose name contains it
 (``degraded``, ``rt-clean:3``, ``silk1``). Per case it prints the seconds,
 the Kolmogorov distance of the radial distribution, the relative e_X error,
-fitted / true R_min and s, and every criterion of ``tests/fit/acceptance.py``
+fitted / true R_min and s, fitted / realised rho_loop, and every criterion of ``tests/fit/acceptance.py``
 the fit misses; then the mean and largest KS and |e_X| error and the misses
 in all. The tests assert the same criteria; this is the quick look at all of
 them at once while the fit is being changed.
@@ -28,7 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from core.fit.density import kolmogorov_distance  # noqa: E402
 from core.presets import load_preset, load_preset_file  # noqa: E402
 from tests.fit import test_reference, test_roundtrip  # noqa: E402
-from tests.fit.acceptance import CRITERIA, applies, check  # noqa: E402
+from tests.fit.acceptance import CRITERIA, applies, check, realised_loop_density  # noqa: E402
 
 
 def cases() -> list[tuple[str, tuple]]:
@@ -60,6 +60,7 @@ def run(named: tuple[str, tuple]) -> dict:
             "ks": kolmogorov_distance((fit.density_epsilon, fit.density_beta),
                                       (truth.density_epsilon, truth.density_beta)),
             "ex": fit.ellipse_x / truth.ellipse_x - 1.0,
+            "loops": (fit.loop_density, realised_loop_density(truth, length)),
             "r_min": (fit.migration_min, truth.migration_min),
             "s": (fit.migration_frequency, truth.migration_frequency), "misses": misses}
 
@@ -75,13 +76,16 @@ def main() -> None:
         results = pool.map(run, todo, chunksize=1)
     for r in results:
         print(f"{r['name']:24s} {r['seconds']:5.1f} s  KS {r['ks']:.3f}  e_X {r['ex']:+.3f}  "
-              f"R_min {r['r_min'][0]:.2f}/{r['r_min'][1]:.2f}  s {r['s'][0]:.2f}/{r['s'][1]:.2f}")
+              f"R_min {r['r_min'][0]:.2f}/{r['r_min'][1]:.2f}  s {r['s'][0]:.2f}/{r['s'][1]:.2f}  "
+              f"rho_loop {r['loops'][0]:.1f}/{r['loops'][1]:.1f}")
         for miss in r["misses"]:
             print(f"{'':26s}miss: {miss}")
     ks = np.array([r["ks"] for r in results])
     ex = np.abs([r["ex"] for r in results])
+    loops = np.abs([r["loops"][0] / r["loops"][1] - 1.0 for r in results if r["loops"][1] > 0])
     print(f"{len(results)} cases in {time.perf_counter() - start:.0f} s: KS mean {ks.mean():.4f}, "
           f"largest {ks.max():.3f}; |e_X| mean {ex.mean():.4f}, largest {ex.max():.3f}; "
+          f"|rho_loop| error mean {loops.mean():.3f}, largest {loops.max():.3f}; "
           f"{sum(len(r['misses']) for r in results)} misses")
 
 

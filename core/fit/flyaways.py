@@ -76,8 +76,8 @@ def _hair(p: np.ndarray, rb: np.ndarray, z_lo: float, z_hi: float, margin: float
     return tip, censored, dz, dphi
 
 
-def _winds_with_ply(p: np.ndarray, r: np.ndarray, wavenumber: float, max_rise: float = 10.0,
-                    root: float = 0.1) -> bool:
+def _winds_with_ply(p: np.ndarray, r: np.ndarray, inner: float, wavenumber: float,
+                    max_rise: float = 10.0, root: float = 0.1) -> bool:
     """Whether a would-be hair is a broken-off piece of a loop: it winds like a fiber.
 
     A loop is a regular fiber lifted out over a migration period: its angle
@@ -86,13 +86,16 @@ def _winds_with_ply(p: np.ndarray, r: np.ndarray, wavenumber: float, max_rise: f
     (``re / ze``, tens of ply radii per unit length). A piece whose angular
     slope is within 50 % of ``k`` and whose radius rises by less than
     ``max_rise`` normalised radii per unit length is a loop fragment, unless
-    it starts within ``root`` of the ply centre: hairs are drawn from the
-    centre (MODEL.md, step 5), and the long, slowly turning ones wind like a
-    fiber (round trip seed 17 without loops: 20 such hairs were taken for
-    loops), while a fiber's own radius stays at R_i m above 0.1 but for
-    about 1 % of the fibers (Eq. 9's 2 R p(R)).
+    the curve it was cut from comes within ``root`` of the ply centre
+    (``inner``: the least radius of that curve inward of the piece, its own
+    first radius for a whole curve): hairs are drawn from the centre
+    (MODEL.md, step 5), and the long, slowly turning ones wind like a fiber
+    (round trip seed 17 without loops: 20 such hairs were taken for loops;
+    degraded, 5 more whose outer part was cut off at the threshold), while a
+    fiber's own radius stays at R_i m above 0.1 but for about 1 % of the
+    fibers (Eq. 9's 2 R p(R)).
     """
-    if wavenumber == 0.0 or len(p) < 3 or np.ptp(p[:, 2]) <= 0 or r[0] < root:
+    if wavenumber == 0.0 or len(p) < 3 or np.ptp(p[:, 2]) <= 0 or inner < root:
         return False
     phi = np.unwrap(np.arctan2(p[:, 1], p[:, 0]))
     slope = np.polyfit(p[:, 2], phi, 1)[0]
@@ -128,19 +131,20 @@ def fit_flyaways(curves: Curves, r: np.ndarray, threshold: np.ndarray, ply: np.n
         if (whole_hairs is not None and whole_hairs[c]) or rc.min() > t:
             # a whole hair, or a piece lying wholly outside (the outer piece of a broken hair,
             # or of a loop): one piece, from its lower end out
-            pieces.append((p, rc) if rc[-1] >= rc[0] else (p[::-1], rc[::-1]))
+            up = rc[-1] >= rc[0]
+            pieces.append((p, rc, rc[0]) if up else (p[::-1], rc[::-1], rc[-1]))
             lo, hi = 0, -1
         else:
             if rc[-1] > t:
                 j = _cut(rc, t, True)
-                pieces.append((p[j:], rc[j:]))
+                pieces.append((p[j:], rc[j:], rc[:j + 1].min()))
                 hi = j
             if rc[0] > t:
                 j = _cut(rc[:hi + 1], t, False)
-                pieces.append((p[:j + 1][::-1], rc[:j + 1][::-1]))
+                pieces.append((p[:j + 1][::-1], rc[:j + 1][::-1], rc[j:].min()))
                 lo = j
-        for hp, hr in pieces:
-            if _winds_with_ply(hp, hr, wavenumber):
+        for hp, hr, inner in pieces:
+            if _winds_with_ply(hp, hr, inner, wavenumber):
                 loops.append(float(hr.max() * balanced))
                 continue
             hairs += 1

@@ -5,8 +5,10 @@ End to end, yarns our generator draws with hairs but without loops
 loops: before the fixes below, clean input fitted 5 loops per cm per ply
 (long, slowly turning hairs that wind like a fiber) and degraded input 11
 (the one or two jittered vertices of a hair left above the threshold next
-to its cut). Degraded input keeps a few broken-off outer hair pieces that
-wind like a loop fragment, hence its looser bound.
+to its cut), then 2.75 (the outer parts of jittered hairs cut off at the
+threshold, taken for loop fragments), now 1.5. Degraded input keeps a few
+hair pieces whose root was lost to a break and that wind like a loop
+fragment, hence its looser bound.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from core.model import Sample
 from tests.fit.random_yarns import random_params
 
 
-@pytest.mark.parametrize(("mode", "bound"), [("clean", 0.5), ("degraded", 4.0)])
+@pytest.mark.parametrize(("mode", "bound"), [("clean", 0.5), ("degraded", 2.0)])
 def test_yarn_drawn_without_loops_fits_next_to_none(mode: str, bound: float) -> None:
     truth = random_params(17, None).model_copy(update={"loop_density": 0.0})
     fibers = generate(truth, Sample(length=1.0), seed=17)
@@ -45,6 +47,26 @@ def test_a_hair_from_the_ply_centre_that_winds_like_a_fiber_is_a_hair() -> None:
     r, phi = 5.0 * z, 10.0 * z  # rises 5 radii per unit length, turns at the fiber twist
     fit = _split(np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1))
     assert (fit.hairs, fit.loops) == (1, 0)
+
+
+def test_a_jittered_hair_from_the_ply_centre_is_a_hair() -> None:
+    """Vertex noise gives a hair's radius local minima all along it, so its cut (Fig. 14) falls
+    just under the threshold and the piece outside starts far from the centre, winding like a
+    fiber; the curve it was cut from starts at the centre, so it is a hair. Control: judged by
+    the piece's own first radius, as it was, the same piece is a loop fragment."""
+    from core.fit.flyaways import _cut, _winds_with_ply
+
+    z = np.linspace(0.0, 0.3, 61)
+    r = 5.0 * z + 0.02 * (-1.0) ** np.arange(len(z))
+    phi = 10.0 * z
+    curve = np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
+    fit = _split(curve)
+    assert (fit.hairs, fit.loops) == (1, 0)
+    j = _cut(np.hypot(curve[:, 0], curve[:, 1]), 1.2, True)
+    piece = curve[j:]
+    rp = np.hypot(piece[:, 0], piece[:, 1])
+    assert rp[0] > 1.1
+    assert _winds_with_ply(piece, rp, rp[0], 10.0)
 
 
 def test_jitter_where_a_hair_crosses_the_threshold_is_no_loop() -> None:
