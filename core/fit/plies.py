@@ -121,8 +121,13 @@ def _periodogram(slabs: _Slabs, K: int, ks: np.ndarray) -> np.ndarray:
     return out / slabs.radius_weight
 
 
+def _k_step(length: float, K: int) -> float:
+    """The wavenumber step of K's search: an eighth of the K-fold pattern's peak width over ``length``."""
+    return np.pi / (8.0 * K * length)
+
+
 def _k_grid(length: float, K: int, kmax: float) -> np.ndarray:
-    dk = np.pi / (8.0 * K * length)
+    dk = _k_step(length, K)
     n = int(np.ceil(kmax / dk))
     return np.arange(-n, n + 1) * dk
 
@@ -143,22 +148,44 @@ def _curve_score(points: np.ndarray, seg: np.ndarray, n_curves: int, K: int, k: 
     return float(np.abs(h) / (n.sum() * scale)), float(np.angle(h) / K)
 
 
-def _best_k(points: np.ndarray, seg: np.ndarray, n_curves: int, slabs: _Slabs, K: int,
-            length: float, kmax: float, candidates: int = 12) -> tuple[float, float, float]:
+def _candidates(slabs: _Slabs, length: float, kmax: float, per_harmonic: int = 12) -> np.ndarray:
+    """Wavenumbers worth scoring: the highest local peaks of every harmonic's point periodogram.
+
+    The ply wavenumber is one, whichever K-fold pattern shows it, and a yarn
+    whose plies overlap at the axis can show it far more clearly at a
+    multiple of K than at K itself: on cotton2 made by our generator (seed 1),
+    the true wavenumber is not among the 3-fold periodogram's twelve highest
+    peaks, while it is the 6-fold one's third; searched at its own peaks only,
+    K = 3 scored 0.25 at a wrong wavenumber, under K = 6's 0.49 at the true one
+    (0.44 there), and the yarn was fitted with 6 plies. So every trial K
+    scores the peaks of all the harmonics, nearly equal ones (within a
+    quarter of the finest grid step) taken once.
+    """
+    found = []
+    for K in slabs.sums:
+        ks = _k_grid(length, K, kmax)
+        h = np.abs(_periodogram(slabs, K, ks))
+        peaks = np.flatnonzero((h >= np.roll(h, 1)) & (h >= np.roll(h, -1)))
+        found.append(ks[peaks[np.argsort(h[peaks])[::-1][:per_harmonic]]])
+    k = np.sort(np.concatenate(found))
+    fine = _k_step(length, max(slabs.sums))
+    return k[np.concatenate([[True], np.diff(k) > 0.25 * fine])]
+
+
+def _best_k(points: np.ndarray, seg: np.ndarray, n_curves: int, K: int, candidates: np.ndarray,
+            length: float, keep: int = 4) -> tuple[float, float, float]:
     """(k, theta_1, strength) of the strongest K-fold pattern turning with wavenumber k.
 
-    The point periodogram (cheap, on z-slabs) proposes its highest local
-    peaks; the curve-mean score of :func:`_curve_score` picks and refines one.
+    The curve-mean score of :func:`_curve_score` ranks the ``candidates``
+    (:func:`_candidates`), and refines the best ``keep`` of them on K's own
+    grid step and then a quarter of it.
     """
-    ks = _k_grid(length, K, kmax)
-    h = np.abs(_periodogram(slabs, K, ks))
-    peaks = np.flatnonzero((h >= np.roll(h, 1)) & (h >= np.roll(h, -1)))
-    peaks = peaks[np.argsort(h[peaks])[::-1][:candidates]]
     scale = float(np.median(np.hypot(points[:, 0], points[:, 1])))
-    dk = ks[1] - ks[0]
+    dk = _k_step(length, K)
+    first = [_curve_score(points, seg, n_curves, K, k, scale)[0] for k in candidates]
     best = (0.0, 0.0, -1.0)
-    for j in peaks:
-        for k in ks[j] + dk * np.linspace(-1.0, 1.0, 9):
+    for k0 in candidates[np.argsort(first)[::-1][:keep]]:
+        for k in k0 + dk * np.linspace(-1.0, 1.0, 9):
             s, th = _curve_score(points, seg, n_curves, K, k, scale)
             if s > best[2]:
                 best = (float(k), th, s)
@@ -170,6 +197,8 @@ def _best_k(points: np.ndarray, seg: np.ndarray, n_curves: int, slabs: _Slabs, K
     return best
 
 
+# a given K's search takes its candidates from the periodograms up to this harmonic, as K's estimate does
+_HARMONICS = 6
 _SEARCH_WINDOW = 1.5  # cm of yarn the (K, k) search looks at; Eq. 5 then uses all of it
 
 
@@ -208,8 +237,8 @@ def estimate_ply_count(fibers: Curves, length: float, max_plies: int = 6) -> tup
     seg = fibers.segment_ids()
     kmax = _kmax(pts)
     trials = range(2, max_plies + 1)
-    slabs = _slab_sums(pts, length, trials, kmax)
-    scores = {K: _best_k(pts, seg, len(fibers), slabs, K, length, kmax)[2] for K in trials}
+    candidates = _candidates(_slab_sums(pts, length, trials, kmax), length, kmax)
+    scores = {K: _best_k(pts, seg, len(fibers), K, candidates, length)[2] for K in trials}
     best = max(scores, key=scores.get)
     for d in trials:
         if d < best and best % d == 0 and scores[d] >= 0.6 * scores[best]:
@@ -271,8 +300,9 @@ def estimate_ply_centers(fibers: Curves, length: float, plies: int) -> tuple[Cur
     window, wlen = _central(fibers, length)
     pts = window.points
     kmax = _kmax(pts)
-    slabs = _slab_sums(pts, wlen, range(plies, plies + 1), kmax)
-    k, phase, strength = _best_k(pts, window.segment_ids(), len(window), slabs, plies, wlen, kmax)
+    harmonics = range(2, max(plies, _HARMONICS) + 1)
+    candidates = _candidates(_slab_sums(pts, wlen, harmonics, kmax), wlen, kmax)
+    k, phase, strength = _best_k(pts, window.segment_ids(), len(window), plies, candidates, wlen)
     if strength < 0.05:
         raise FitError(f"no yarn found: the fibers show no {plies}-ply structure around the axis")
     helix = PlyHelix(plies, float(np.median(np.hypot(pts[:, 0], pts[:, 1]))), k, phase)

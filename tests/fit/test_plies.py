@@ -1,0 +1,44 @@
+"""The ply count K and the ply wavenumber from the fibers alone (core.fit.plies)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from core.fit import plies
+from core.fit.plies import estimate_ply_count
+from core.generate import generate
+from core.model import Sample
+from core.presets import PRESET_NAMES, load_preset, load_preset_file
+
+
+def _yarn(preset: str, seed: int):
+    length = load_preset_file(preset).sample.length
+    return generate(load_preset(preset), Sample(length=length), seed=seed), length
+
+
+@pytest.mark.parametrize("preset", PRESET_NAMES)
+def test_ply_count_of_the_presets(preset: str) -> None:
+    """K exactly on four yarns per preset (the issue's criterion), 2 and 3 plies alike."""
+    truth = load_preset(preset)
+    for seed in range(1, 5):
+        fibers, length = _yarn(preset, seed)
+        assert estimate_ply_count(fibers, length)[0] == truth.plies, f"seed {seed}"
+
+
+def test_ply_count_where_the_plies_overlap_at_the_axis() -> None:
+    """cotton2, seed 1: the plies' cross-sections reach across the axis, and the 3-fold point
+    periodogram has no peak at the ply wavenumber among its highest, while the 6-fold one has.
+    Searched at the peaks of every harmonic, K = 3 is found. Control: searched at the 3-fold
+    peaks only (its twelve highest), K = 3 lands at a wrong wavenumber and scores under 60 %
+    of K = 6, which the divisor rule would then have kept."""
+    fibers, length = _yarn("cotton2", 1)
+    K, scores = estimate_ply_count(fibers, length)
+    assert K == 3
+    pts, seg = fibers.points, fibers.segment_ids()
+    kmax = plies._kmax(pts)
+    own = plies._candidates(plies._slab_sums(pts, length, range(3, 4), kmax), length, kmax, per_harmonic=12)
+    k, _, strength = plies._best_k(pts, seg, len(fibers), 3, own, length)
+    truth = load_preset("cotton2")
+    assert abs(k * truth.ply_pitch / (2 * np.pi) - 1.0) > 0.1
+    assert strength < 0.6 * scores[6]
