@@ -470,7 +470,7 @@ def _hump_model(curves: Curves, theta: np.ndarray, s: float, r_min: float, humps
 def refit_with_loops(curves: Curves, x: np.ndarray, y: np.ndarray, k: float, fit: MigrationFit,
                      min_peak: float = 0.9, min_gain: float = 0.15, step: float = 0.04,
                      s_range: float = 0.2, s_steps: int = 9, outlier_ratio: float = 1.2,
-                     edge_floor: float = 0.8,
+                     edge_floor: float = 0.8, trim: float = 0.95,
                      half_length: float | np.ndarray | None = None) -> tuple[MigrationFit, LoopHumps]:
     """R_min, s and every R_i refitted with loops in the model (:func:`fit_loop_humps`).
 
@@ -487,7 +487,17 @@ def refit_with_loops(curves: Curves, x: np.ndarray, y: np.ndarray, k: float, fit
     hump by at least ``min_gain``: loop peaks are drawn
     around the ply edge and far above most fibers' own radius, and without
     these bounds every hump takes a small bump and the bumps stand in for
-    migration. At the optimum, vertices above ``outlier_ratio`` times the loop
+    migration. The scan's error is that of the ``trim`` share of the fibers
+    the model fits best (least trimmed squares): a fiber whose loop the
+    model does not explain (a bump its hump's bounds shut out at this R_min,
+    a loop off its hump's centre) has many times the error of the others and
+    is let in and out by those bounds as R_min moves, which made the full
+    sum jump by up to 20 % between neighbouring R_min and its minimum land
+    by chance (rayon4 made by our generator, seed 1: R_min 0.874 from the
+    full sum, 0.794 from the trimmed one, true 0.80). Trimming more (10-20 %)
+    finds R_min closer still, but then also lets go of looped fibers whose
+    R_i the density needs explained (degraded round trip 6: e_Y +10 %). At
+    the optimum, vertices above ``outlier_ratio`` times the loop
     model (pieces of loops it does not explain) are dropped and the R_i
     refitted; those R_i go to the density stage.
 
@@ -515,7 +525,8 @@ def refit_with_loops(curves: Curves, x: np.ndarray, y: np.ndarray, k: float, fit
         return min_peak * max(float(np.quantile(free, 0.95)), floor)
 
     def scan_error(sums: HumpSums, r_min: float) -> float:
-        return float(_solve_humps(sums, r_min, peak_bound(sums, r_min), min_gain, 12)[0].sum())
+        err = _solve_humps(sums, r_min, peak_bound(sums, r_min), min_gain, 12)[0]
+        return float(np.sort(err)[:max(1, int(trim * len(err)))].sum())
 
     coarse = np.arange(max(fit.r_min - 2 * step, 0.0), 1.0 + 1e-9, step)
     best = (np.inf, fit.r_min, fit.s, None)

@@ -85,3 +85,26 @@ def test_scan_recovers_r_min_that_loops_hide_from_eq_7():
     fit, _ = refit_with_loops(curves, x, y, K, grid)
     assert abs(fit.r_min - R_MIN) <= 0.01, (grid.r_min, fit.r_min)
     assert abs(grid.r_min - R_MIN) > 0.02, grid.r_min
+
+
+def test_the_scan_is_not_led_by_the_fibers_it_fits_worst(monkeypatch):
+    """rayon4 made by our generator (seed 1; 61 loops per cm per ply on 122 fibers per ply): the
+    fibers whose loop the model leaves unexplained are let in and out by the hump bounds as R_min
+    moves, and the scan over the error of all fibers lands at R_min 0.874 (true 0.80, tolerance
+    0.07). Over the 95 % it fits best the scan lands within 0.02 (measured 0.794). Control: the
+    same fit with nothing trimmed."""
+    from functools import partial
+
+    import core.fit.pipeline as pipeline
+    from core.fit import FitOptions, MeasuredSample, fit_yarn
+    from core.generate import generate
+    from core.model import Sample
+    from core.presets import load_preset, load_preset_file
+
+    truth = load_preset("rayon4")
+    fibers = generate(truth, Sample(length=load_preset_file("rayon4").sample.length), seed=1)
+    fit = fit_yarn(MeasuredSample(fibers), FitOptions(validate_fit=False)).params
+    assert abs(fit.migration_min - truth.migration_min) <= 0.02
+    monkeypatch.setattr(pipeline, "refit_with_loops", partial(refit_with_loops, trim=1.0))
+    untrimmed = fit_yarn(MeasuredSample(fibers), FitOptions(validate_fit=False)).params
+    assert abs(untrimmed.migration_min - truth.migration_min) > 0.05

@@ -29,19 +29,12 @@ from tests.fit.acceptance import assert_accepted
 # file's own radii: taken exactly from its fibers (Eq. 3 inverted with the true parameters), their
 # empirical distribution lies 0.139 from the true one (108 draws land that far 2.8 % of the time),
 # and the density stage on them lands at 0.102 (0.077-0.081 if told the radii are exact or the scale).
-# silk1 (s = 0.1, a 4.6 cm migration period): every loop's ramp runs from the fiber's ends to its
-# one maximum, so the base radii can be read at the ends; read so (within the migration's 5 %),
-# the file's radii lie 0.080-0.105 from the true distribution, and the density stage on them lands
-# at 0.105. On yarns our generator makes from the preset (seeds 1-8), the fit lands within 0.013
-# of where the exact drawn radii land (0.017-0.091 between seeds).
-# On exact radii of that many fibers the density stage itself lands past 0.08 on 13 % (cotton2)
-# and 21 % (silk1) of samples (bench/density_floor.py).
+# On exact radii of that many fibers the density stage itself lands past 0.08 on 13 % of samples
+# (bench/density_floor.py). silk1 (99 fibers, 21 % of such samples past 0.08) passes at 0.077.
 KNOWN_GAPS = {
     ("fibers", "cotton2", "radial_distribution"),  # 0.103
     ("tracked", "cotton2", "radial_distribution"),  # 0.103
     ("degraded", "cotton2", "radial_distribution"),  # 0.098
-    ("fibers", "silk1", "radial_distribution"),  # 0.081
-    ("tracked", "silk1", "radial_distribution"),  # 0.081
 }
 
 
