@@ -11,7 +11,8 @@ noisy and shorter than the fibers. Both are deterministic for a seed.
 
 Default magnitudes, in centimetres like all shipped data: pieces average
 0.3 cm (a 1 cm CT sample shows each fiber in about three pieces), one vertex
-lost at every break, vertex spacing varying by ±50 % around the input's,
+lost at every break, vertex spacing varying by ±50 % around the input's
+(each curve keeping its two ends: a hair keeps its tip),
 5 µm vertex noise (a third of a cotton fiber's diameter), 3 % of fibers lost,
 one dust curve per 10 fibers at 2-4 bounding radii from the axis, half the
 curves reversed.
@@ -57,6 +58,15 @@ def _resample(curves: Curves, spacing: float, variation: float, rng: np.random.G
     owner = np.repeat(np.arange(len(curves)), n_max)
     keep = s <= length[owner]
     s, owner = s[keep], owner[keep]
+    # each curve still ends where it ended (a hair at its tip): its last vertex is its end, and
+    # a drawn vertex closer than half the least spacing before it gives way
+    last = np.flatnonzero(np.concatenate([owner[1:] != owner[:-1], [True]]))
+    close = (length[owner[last]] - s[last] < 0.5 * lo) & (s[last] > 0)
+    s, owner = np.delete(s, last[close]), np.delete(owner, last[close])
+    ends = np.flatnonzero(length > 0)
+    s, owner = np.concatenate([s, length[ends]]), np.concatenate([owner, ends])
+    order = np.lexsort((s, owner))
+    s, owner = s[order], owner[order]
     counts = np.bincount(owner, minlength=len(curves))
     x = s + base[owner]
     pts = np.column_stack([np.interp(x, u, curves.points[:, k]) for k in range(3)])

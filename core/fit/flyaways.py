@@ -105,17 +105,21 @@ def _winds_with_ply(p: np.ndarray, r: np.ndarray, inner: float, wavenumber: floa
 
 def fit_flyaways(curves: Curves, r: np.ndarray, threshold: np.ndarray, ply: np.ndarray,
                  balanced: float, z_range: tuple[float, float], whole_hairs: np.ndarray | None = None,
-                 wavenumber: float = 0.0, margin: float = 0.015) -> FlyawayFit:
+                 wavenumber: float = 0.0, margin: float = 0.015, dip: float = 0.08) -> FlyawayFit:
     """Split the flyaway ``curves`` into hairs and loops and fit Sec. 5.2's statistics.
 
     ``r`` is the normalised radius of every vertex of ``curves``, ``threshold``
     the flyaway threshold of each ply (normalised), ``balanced`` the ply's
     ``b``; densities are counts per unit length per ply. A loop is an
     excursion above the threshold between the hair cuts, but not one within
-    two vertices of a cut: where a jittered hair crosses the threshold its
-    radius can dip below and back above it, and the vertices left above
-    next to the cut are not a loop (round trip seed 17, degraded, drawn
-    without loops: 38 such "loops").
+    two vertices of a cut, nor one from which the radius does not fall more
+    than ``dip`` (relative) under the threshold before the cut: where a
+    jittered hair crosses the threshold its radius can dip below and back
+    above it, and the vertices left above next to the cut are not a loop
+    (round trip seed 17, degraded, drawn without loops: 38 such "loops"
+    within two vertices; 11 more a few vertices further on, 1-4 % under the
+    threshold in between), while a loop comes back down to its
+    fiber's radius, at or under the ply edge, 10 % or more under the threshold.
     """
     tips, loops, slopes_z, slopes_phi = [], [], [], []
     hairs = 0
@@ -159,8 +163,10 @@ def fit_flyaways(curves: Curves, r: np.ndarray, threshold: np.ndarray, ply: np.n
         above = mid > t
         if len(mid) and np.any(above):
             edges = np.flatnonzero(np.diff(np.concatenate([[0], above.astype(np.int8), [0]])))
+            near = (1.0 - dip) * t
             for s, e in zip(edges[::2], edges[1::2]):
-                if (rc[0] > t and s <= 2) or (rc[-1] > t and e >= len(mid) - 2):
+                if (rc[0] > t and (s <= 2 or mid[:s].min() > near)) or \
+                        (rc[-1] > t and (e >= len(mid) - 2 or mid[e:].min() > near)):
                     continue  # the jitter of a hair where it was cut off
                 loops.append(float(mid[s:e].max() * balanced))
     return FlyawayFit(hairs=hairs, loops=len(loops), hair_tips=tips, loop_peaks=loops,

@@ -112,6 +112,19 @@ def test_vertices_are_jittered_and_unevenly_spaced(fibers):
     assert abs(dev.std() - 1e-3) < 1e-4
 
 
+def test_resampled_curves_keep_their_ends(fibers):
+    """Resampling at uneven spacings keeps each curve's two ends (a hair keeps its tip): without
+    breaks, drops or jitter, every output curve starts and ends where its input curve did, and
+    no spacing falls under half the least drawn one (0.0025 here)."""
+    out = degrade(fibers, 8, dust=0, jitter=0.0, resample=0.5, piece_length=np.inf, drop=0.0,
+                  reverse=0.0, shuffle=False)
+    assert len(out) == len(fibers)
+    for a, b in zip(out, fibers):
+        assert np.allclose(a[0], b[0]) and np.allclose(a[-1], b[-1])
+    steps = np.concatenate([np.diff(c[:, 2]) for c in out])
+    assert steps.min() >= 0.5 * 0.5 * SPACING - 1e-12
+
+
 def test_generated_yarn_degrades(tmp_path):
     fibers = read_curves(reference_path("cotton1"))
     out = degrade(fibers, 7)

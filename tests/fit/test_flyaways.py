@@ -6,9 +6,11 @@ loops: before the fixes below, clean input fitted 5 loops per cm per ply
 (long, slowly turning hairs that wind like a fiber) and degraded input 11
 (the one or two jittered vertices of a hair left above the threshold next
 to its cut), then 2.75 (the outer parts of jittered hairs cut off at the
-threshold, taken for loop fragments), now 1.5. Degraded input keeps a few
-hair pieces whose root was lost to a break and that wind like a loop
-fragment, hence its looser bound.
+threshold, taken for loop fragments), then 4.0 once the degradation kept
+the hairs' tips (11 jittered vertices above the threshold a few vertices
+before a hair's cut), now 1.25. Degraded input keeps a few hair pieces
+whose root was lost to a break and that wind like a loop fragment, hence
+its looser bound.
 """
 
 from __future__ import annotations
@@ -74,6 +76,20 @@ def test_jitter_where_a_hair_crosses_the_threshold_is_no_loop() -> None:
     z = np.linspace(0.0, 0.05, len(r))
     fit = _split(np.stack([r, np.zeros_like(r), z], axis=1), wavenumber=0.0)
     assert (fit.hairs, fit.loops) == (1, 0)
+
+
+def test_a_hair_wobbling_across_the_threshold_before_its_cut_is_no_loop() -> None:
+    """Vertices above the threshold (1.2) a few vertices before the hair's cut, the radius never
+    more than 2 % under it in between, are the hair's jitter; the same excursion followed by a
+    fall to 10 % under the threshold, as a loop comes back down to its fiber, is a loop."""
+    rise = np.linspace(0.0, 1.15, 40)
+    wobble = [1.19, 1.22, 1.23, 1.19, 1.18, 1.19, 1.18]
+    tail = np.linspace(1.3, 1.6, 10)
+    for between, loops in ((wobble, 0), ([1.19, 1.22, 1.23, 1.1, 1.08, 1.1, 1.18], 1)):
+        r = np.concatenate([rise, between, [1.17], tail])
+        z = np.linspace(0.0, 0.05, len(r))
+        fit = _split(np.stack([r, np.zeros_like(r), z], axis=1), wavenumber=0.0)
+        assert (fit.hairs, fit.loops) == (1, loops)
 
 
 def test_a_loop_inside_a_fiber_is_one_loop_and_a_piece_outside_one_hair() -> None:

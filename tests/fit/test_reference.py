@@ -34,7 +34,7 @@ from tests.fit.acceptance import assert_accepted
 KNOWN_GAPS = {
     ("fibers", "cotton2", "radial_distribution"),  # 0.103
     ("tracked", "cotton2", "radial_distribution"),  # 0.103
-    ("degraded", "cotton2", "radial_distribution"),  # 0.098
+    ("degraded", "cotton2", "radial_distribution"),  # 0.099
 }
 
 
