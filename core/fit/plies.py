@@ -197,7 +197,8 @@ def _best_k(points: np.ndarray, seg: np.ndarray, n_curves: int, K: int, candidat
     return best
 
 
-# a given K's search takes its candidates from the periodograms up to this harmonic, as K's estimate does
+# both searches take their candidates from the periodograms of harmonics 2 to this one (or to
+# the largest K tried, if more)
 _HARMONICS = 6
 _SEARCH_WINDOW = 1.5  # cm of yarn the (K, k) search looks at; Eq. 5 then uses all of it
 
@@ -237,7 +238,8 @@ def estimate_ply_count(fibers: Curves, length: float, max_plies: int = 6) -> tup
     seg = fibers.segment_ids()
     kmax = _kmax(pts)
     trials = range(2, max_plies + 1)
-    candidates = _candidates(_slab_sums(pts, length, trials, kmax), length, kmax)
+    harmonics = range(2, max(max_plies, _HARMONICS) + 1)
+    candidates = _candidates(_slab_sums(pts, length, harmonics, kmax), length, kmax)
     scores = {K: _best_k(pts, seg, len(fibers), K, candidates, length)[2] for K in trials}
     best = max(scores, key=scores.get)
     for d in trials:
