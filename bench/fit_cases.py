@@ -7,10 +7,11 @@ nine reference yarns from fibers alone, with tracked centres and degraded),
 the sets without migration); FILTER keeps the cases whose name contains it
 (``degraded``, ``rt-clean:3``, ``silk1``). Per case it prints the seconds,
 the Kolmogorov distance of the radial distribution, the relative e_X error,
-fitted / true R_min and s, fitted / realised rho_loop, and every criterion of ``tests/fit/acceptance.py``
-the fit misses; then the mean and largest KS and |e_X| error and the misses
-in all. The tests assert the same criteria; this is the quick look at all of
-them at once while the fit is being changed.
+fitted / true R_min and s, fitted / realised rho_loop, and every criterion of
+``tests/fit/acceptance.py`` the fit misses; then the mean and largest KS,
+|e_X| and |rho_loop| error and the misses in all. The tests assert the same
+criteria; this is the quick look at all of them at once while the fit is
+being changed.
 """
 
 from __future__ import annotations

@@ -148,8 +148,13 @@ def _curve_score(points: np.ndarray, seg: np.ndarray, n_curves: int, K: int, k: 
     return float(np.abs(h) / (n.sum() * scale)), float(np.angle(h) / K)
 
 
-def _candidates(slabs: _Slabs, length: float, kmax: float, per_harmonic: int = 12) -> np.ndarray:
-    """Wavenumbers worth scoring: the highest local peaks of every harmonic's point periodogram.
+def _harmonics(K: int) -> range:
+    """The harmonics whose periodograms propose the wavenumbers a search up to K plies scores."""
+    return range(2, max(K, _HARMONICS) + 1)
+
+
+def _candidates(points: np.ndarray, length: float, harmonics: range, per_harmonic: int = 12) -> np.ndarray:
+    """Wavenumbers worth scoring: the highest local peaks of each of ``harmonics``' point periodograms.
 
     The ply wavenumber is one, whichever K-fold pattern shows it, and a yarn
     whose plies overlap at the axis can show it far more clearly at a
@@ -161,14 +166,16 @@ def _candidates(slabs: _Slabs, length: float, kmax: float, per_harmonic: int = 1
     scores the peaks of all the harmonics, nearly equal ones (within a
     quarter of the finest grid step) taken once.
     """
+    kmax = _kmax(points)
+    slabs = _slab_sums(points, length, harmonics, kmax)
     found = []
-    for K in slabs.sums:
+    for K in harmonics:
         ks = _k_grid(length, K, kmax)
         h = np.abs(_periodogram(slabs, K, ks))
         peaks = np.flatnonzero((h >= np.roll(h, 1)) & (h >= np.roll(h, -1)))
         found.append(ks[peaks[np.argsort(h[peaks])[::-1][:per_harmonic]]])
     k = np.sort(np.concatenate(found))
-    fine = _k_step(length, max(slabs.sums))
+    fine = _k_step(length, max(harmonics))
     return k[np.concatenate([[True], np.diff(k) > 0.25 * fine])]
 
 
@@ -197,9 +204,7 @@ def _best_k(points: np.ndarray, seg: np.ndarray, n_curves: int, K: int, candidat
     return best
 
 
-# both searches take their candidates from the periodograms of harmonics 2 to this one (or to
-# the largest K tried, if more)
-_HARMONICS = 6
+_HARMONICS = 6  # candidates come from harmonics 2 to this one, or to the largest K tried (_harmonics)
 _SEARCH_WINDOW = 1.5  # cm of yarn the (K, k) search looks at; Eq. 5 then uses all of it
 
 
@@ -236,10 +241,8 @@ def estimate_ply_count(fibers: Curves, length: float, max_plies: int = 6) -> tup
     fibers, length = _central(fibers, length)
     pts = fibers.points
     seg = fibers.segment_ids()
-    kmax = _kmax(pts)
     trials = range(2, max_plies + 1)
-    harmonics = range(2, max(max_plies, _HARMONICS) + 1)
-    candidates = _candidates(_slab_sums(pts, length, harmonics, kmax), length, kmax)
+    candidates = _candidates(pts, length, _harmonics(max_plies))
     scores = {K: _best_k(pts, seg, len(fibers), K, candidates, length)[2] for K in trials}
     best = max(scores, key=scores.get)
     for d in trials:
@@ -301,9 +304,7 @@ def estimate_ply_centers(fibers: Curves, length: float, plies: int) -> tuple[Cur
     """
     window, wlen = _central(fibers, length)
     pts = window.points
-    kmax = _kmax(pts)
-    harmonics = range(2, max(plies, _HARMONICS) + 1)
-    candidates = _candidates(_slab_sums(pts, wlen, harmonics, kmax), wlen, kmax)
+    candidates = _candidates(pts, wlen, _harmonics(plies))
     k, phase, strength = _best_k(pts, window.segment_ids(), len(window), plies, candidates, wlen)
     if strength < 0.05:
         raise FitError(f"no yarn found: the fibers show no {plies}-ply structure around the axis")

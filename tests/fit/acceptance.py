@@ -79,8 +79,8 @@ def check(fit: YarnParams, truth: YarnParams, name: str, length: float = 1.0) ->
         ks = kolmogorov_distance((fit.density_epsilon, fit.density_beta),
                                  (truth.density_epsilon, truth.density_beta))
         return ks <= RADIAL_KS_TOLERANCE, (f"Kolmogorov distance {ks:.3f} (eps {fit.density_epsilon:.3f} vs "
-                            f"{truth.density_epsilon:.3f}, beta {fit.density_beta:.3f} vs "
-                            f"{truth.density_beta:.3f})")
+                                           f"{truth.density_epsilon:.3f}, beta {fit.density_beta:.3f} vs "
+                                           f"{truth.density_beta:.3f})")
     if name == "loop_peak":
         a, b = fit.loop_max_radius.mean, truth.loop_max_radius.mean
         return _rel(a, b) <= 0.15, f"loop peak {a:.4f} vs {b:.4f}"

@@ -36,8 +36,7 @@ def test_ply_count_where_the_plies_overlap_at_the_axis() -> None:
     K, scores = estimate_ply_count(fibers, length)
     assert K == 3
     pts, seg = fibers.points, fibers.segment_ids()
-    kmax = plies._kmax(pts)
-    own = plies._candidates(plies._slab_sums(pts, length, range(3, 4), kmax), length, kmax, per_harmonic=12)
+    own = plies._candidates(pts, length, range(3, 4), per_harmonic=12)
     k, _, strength = plies._best_k(pts, seg, len(fibers), 3, own, length)
     truth = load_preset("cotton2")
     assert abs(k * truth.ply_pitch / (2 * np.pi) - 1.0) > 0.1
