@@ -7,14 +7,7 @@ from __future__ import annotations
 
 import argparse
 
-from sqlalchemy import select
-
-from api.keys import new_secret
 from core.errors import YarnfitError
-from store.db import get_engine, session_scope
-from store.migrate import upgrade
-from store.models import ApiKey, utcnow
-from store.settings import get_settings
 
 __all__ = ["register"]
 
@@ -37,12 +30,20 @@ def register(subparsers) -> None:
 
 
 def _engine():
+    from store.db import get_engine
+    from store.migrate import upgrade
+    from store.settings import get_settings
+
     url = get_settings().database_url
     upgrade(url)
     return get_engine(url)
 
 
 def _create(args: argparse.Namespace) -> int:
+    from api.keys import new_secret
+    from store.db import session_scope
+    from store.models import ApiKey
+
     name = args.name.strip()
     if not name or len(name) > 200:
         raise YarnfitError("the key name must be 1 to 200 characters")
@@ -58,6 +59,11 @@ def _create(args: argparse.Namespace) -> int:
 
 
 def _list(args: argparse.Namespace) -> int:
+    from sqlalchemy import select
+
+    from store.db import session_scope
+    from store.models import ApiKey
+
     with session_scope(_engine()) as session:
         keys = session.scalars(select(ApiKey).order_by(ApiKey.created_at)).all()
         for k in keys:
@@ -68,6 +74,11 @@ def _list(args: argparse.Namespace) -> int:
 
 
 def _revoke(args: argparse.Namespace) -> int:
+    from sqlalchemy import select
+
+    from store.db import session_scope
+    from store.models import ApiKey, utcnow
+
     with session_scope(_engine()) as session:
         key = session.scalars(
             select(ApiKey).where((ApiKey.id == args.key) | (ApiKey.prefix == args.key))

@@ -11,8 +11,18 @@ A pure library (numpy, scipy, numba; no web or database code):
 """
 
 from core.errors import FitError, FormatError, ParameterError, YarnfitError
-from core.model import Normal, Sample, YarnParams
 
 __all__ = ["YarnParams", "Normal", "Sample", "YarnfitError", "FormatError", "ParameterError",
            "FitError"]
 __version__ = "0.1.0"
+
+_MODEL_NAMES = ("YarnParams", "Normal", "Sample")
+
+
+def __getattr__(name: str):
+    """``core.YarnParams`` and friends, imported on first use (pydantic is slow to load)."""
+    if name in _MODEL_NAMES:
+        from core import model
+
+        return getattr(model, name)
+    raise AttributeError(f"module 'core' has no attribute {name!r}")

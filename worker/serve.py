@@ -20,8 +20,6 @@ import socket
 import subprocess
 import sys
 import time
-import urllib.error
-import urllib.request
 
 from core.errors import YarnfitError
 
@@ -76,6 +74,9 @@ def _start(args: list[str], env: dict[str, str]) -> subprocess.Popen:
 
 
 def _wait_until_up(url: str, children: list[subprocess.Popen]) -> None:
+    import urllib.error
+    import urllib.request
+
     deadline = time.monotonic() + _STARTUP_TIMEOUT_S
     while time.monotonic() < deadline:
         for child in children:

@@ -4,13 +4,16 @@ Each command lives in a module of its own with a ``register(subparsers)``
 function; commands of other packages (the service's ``serve`` and
 ``apikey``) plug in through the ``yarnfit.commands`` entry-point group so
 that the core library never imports web or database code.
+
+Building the parser imports no numerical or web code: each command imports
+what it needs when it runs, so that ``yarnfit --help`` answers at once.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
-from importlib.metadata import entry_points
 
 from core.errors import YarnfitError
 
@@ -20,24 +23,36 @@ _CORE_COMMANDS = ("core.cli.params_cmds", "core.cli.generate_cmd", "core.cli.deg
                   "core.cli.render_cmd", "core.cli.textile_cmd")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _command_name(argv: list[str]) -> str | None:
+    """The command ``argv`` names (the top-level parser has no option taking a value)."""
+    return next((a for a in argv if not a.startswith("-")), None)
+
+
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The parser of every command.
+
+    With ``argv`` naming a core command, the plug-in commands are left out
+    (scanning the installed entry points takes a tenth of a second).
+    """
     parser = argparse.ArgumentParser(
         prog="yarnfit",
         description="Fit procedural yarn models to measured fibers and generate fiber geometry "
                     "from them (Zhao, Luan and Bala, SIGGRAPH 2016).",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    import importlib
-
     for name in _CORE_COMMANDS:
         importlib.import_module(name).register(sub)
-    for ep in entry_points(group="yarnfit.commands"):
-        ep.load()(sub)
+    if argv is None or _command_name(argv) not in sub.choices:
+        from importlib.metadata import entry_points
+
+        for ep in entry_points(group="yarnfit.commands"):
+            ep.load()(sub)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else argv
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     try:
         return int(args.run(args) or 0)

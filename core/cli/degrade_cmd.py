@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import argparse
 
-import core.fit.degrade as dg
+from core.cli.output import FORMAT_CHOICES
 from core.errors import FormatError, ParameterError
-from core.formats import FORMATS, format_for_path, read_curves, write_curves
 
 
 def _out_format(path: str, fmt: str | None) -> str:
+    from core.formats import FORMATS, format_for_path
+
     found = fmt or format_for_path(path)
     if found is None:
         raise FormatError(f"{path}: cannot tell the output format from the extension; use --format "
@@ -18,6 +19,9 @@ def _out_format(path: str, fmt: str | None) -> str:
 
 
 def _run(args: argparse.Namespace) -> int:
+    import core.fit.degrade as dg
+    from core.formats import read_curves, write_curves
+
     if args.ply_centers_out and not args.params:
         raise ParameterError("--ply-centers-out needs --params (the yarn's parameters: a preset name, "
                              "a JSON file or an authors' parameter file)")
@@ -60,7 +64,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "units (centimetres for all shipped data).")
     p.add_argument("fibers", metavar="FIBERS", help="clean fiber curves")
     p.add_argument("-o", "--output", metavar="OUT", required=True, help="degraded fibers")
-    p.add_argument("--format", choices=FORMATS, help="output format (default: from OUT's extension)")
+    p.add_argument("--format", choices=FORMAT_CHOICES, help="output format (default: from OUT's extension)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
     p.add_argument("--piece-length", type=float, default=0.3,
                    help="mean length of the pieces fibers break into (default: 0.3)")

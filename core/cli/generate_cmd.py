@@ -4,17 +4,22 @@ from __future__ import annotations
 
 import argparse
 import sys
-
-from pydantic import ValidationError
+from typing import TYPE_CHECKING
 
 from core.cli.output import add_output_arguments, write_geometry
 from core.errors import ParameterError
-from core.model import Sample
-from core.params_io import load_params, validation_message
+
+if TYPE_CHECKING:
+    from core.model import Sample
 
 __all__ = ["register", "run_generate"]
 
 def _sample(args: argparse.Namespace, file_sample: Sample | None) -> Sample:
+    from pydantic import ValidationError
+
+    from core.model import Sample
+    from core.params_io import validation_message
+
     length = args.length if args.length is not None else (file_sample.length if file_sample else None)
     if length is None:
         raise ParameterError(f"--length is required: {args.params!r} carries no sample length "
@@ -30,6 +35,7 @@ def _sample(args: argparse.Namespace, file_sample: Sample | None) -> Sample:
 
 def run_generate(args: argparse.Namespace) -> int:
     from core.generate import plan_yarn
+    from core.params_io import load_params
 
     params, file_sample = load_params(args.params)
     sample = _sample(args, file_sample)

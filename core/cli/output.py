@@ -5,12 +5,18 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Iterator
+from typing import TYPE_CHECKING
 
-import numpy as np
+if TYPE_CHECKING:
+    import numpy as np
 
-from core.curves import CurveStream
+    from core.curves import CurveStream
 
 __all__ = ["write_geometry", "add_output_arguments"]
+
+#: The curve format names (:data:`core.formats.FORMATS`, spelled out here so that building the
+#: parser does not load numpy; a test checks that the two agree).
+FORMAT_CHOICES = ("txt", "bcc", "obj", "ply", "mitsuba")
 
 BAR_MIN_POINTS = 1_000_000  # show a progress bar on a terminal from this many vertices
 BAR_ALWAYS_POINTS = 50_000_000  # and from this many even when stderr is not a terminal
@@ -20,13 +26,15 @@ def add_output_arguments(p: argparse.ArgumentParser, default_format: str) -> Non
     """``-o/--output``, ``--format`` and ``-q/--quiet`` of a command that writes curves."""
     p.add_argument("-o", "--output", required=True, metavar="OUT",
                    help="output file ('.gz' compresses), or - for standard output")
-    p.add_argument("--format", choices=("txt", "bcc", "obj", "ply", "mitsuba"),
+    p.add_argument("--format", choices=FORMAT_CHOICES,
                    help=f"curve format (default: from OUT's extension, else {default_format})")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary line")
 
 
 def _with_progress(stream: CurveStream, desc: str) -> CurveStream:
     from tqdm import tqdm
+
+    from core.curves import CurveStream
 
     def chunks() -> Iterator[np.ndarray]:
         with tqdm(total=stream.n_points, unit="vtx", unit_scale=True, file=sys.stderr,

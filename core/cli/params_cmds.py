@@ -5,12 +5,10 @@ from __future__ import annotations
 import argparse
 import json
 
-from core.formats.authors_params import AuthorsFile, format_authors_params
-from core.params_io import load_params
-from core.presets import PRESET_NAMES, load_preset
-
 
 def _presets(args: argparse.Namespace) -> int:
+    from core.presets import PRESET_NAMES, load_preset
+
     print(f"{'name':<11} {'K':>2} {'m':>4} {'R_ply':>8} {'alpha_ply':>10} {'alpha':>9} "
           f"{'rho_loop':>9} {'rho_hair':>9}")
     for name in PRESET_NAMES:
@@ -22,6 +20,9 @@ def _presets(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace) -> int:
+    from core.formats.authors_params import AuthorsFile, format_authors_params
+    from core.params_io import load_params
+
     params, sample = load_params(args.params)
     if args.format == "authors":
         print(format_authors_params(AuthorsFile.for_params(params, sample)), end="")

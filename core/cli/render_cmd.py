@@ -8,12 +8,12 @@ import time
 from pathlib import Path
 
 from core.errors import ParameterError
-from core.params_io import load_params
 
 __all__ = ["register", "run_render"]
 
 
 def run_render(args: argparse.Namespace) -> int:
+    from core.params_io import load_params
     from core.render.preview import PreviewOptions, encode_png, render_image, stack_images
     from core.render.variant import choose_variant
 
