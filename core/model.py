@@ -4,7 +4,7 @@ Zhao, Luan and Bala, "Fitting Procedural Yarn Models for Realistic Cloth
 Rendering", SIGGRAPH 2016. Lengths are centimetres; pitches are lengths per
 full turn and carry the twist direction in their sign.
 
-Semantics follow the authors' generator (see ``MODEL.md`` of the project):
+Semantics follow the authors' generator (see ``docs/model.md``):
 
 * the ``K`` ply centres sit at ``R_ply / 2`` from the yarn axis;
 * ``e_Y`` (``ellipse_y``) lies along the radial direction yarn axis -> ply

@@ -8,7 +8,7 @@ the balanced ply frame (the normalised radius times ``b = sqrt(e_X e_Y)``),
 the frame in which the generator draws flyaways.
 
 Hair parametrisation. A generated hair is a straight line in ``(r, z, phi)``
-that starts at the ply centre and ends at ``r0 + re`` (MODEL.md, step 5), so
+that starts at the ply centre and ends at ``r0 + re`` (docs/model.md, step 5), so
 only its tip radius ``T = r0 + re`` and its slopes ``dz/dr = ze / re`` and
 ``dphi/dr = pe / re`` are visible. The fit states hairs as drawn from the ply
 centre: ``R_hair_min = N(0, 0)``, ``R_hair_span ~ T``, and ``z_hair_span``,
@@ -89,7 +89,7 @@ def _winds_with_ply(p: np.ndarray, r: np.ndarray, inner: float, wavenumber: floa
     the curve it was cut from comes within ``root`` of the ply centre
     (``inner``: the least radius of that curve inward of the piece, its own
     first radius for a whole curve): hairs are drawn from the centre
-    (MODEL.md, step 5), and the long, slowly turning ones wind like a fiber
+    (docs/model.md, step 5), and the long, slowly turning ones wind like a fiber
     (round trip seed 17 without loops: 20 such hairs were taken for loops;
     degraded, 5 more whose outer part was cut off at the threshold), while a
     fiber's own radius stays at R_i m above 0.1 but for about 1 % of the
@@ -219,7 +219,7 @@ def detectable_share(params: YarnParams, length: float, min_gain: float = MIN_GA
     """The share of the loops ``params`` draws that lift their hump by at least ``min_gain``.
 
     :func:`lifted_humps` sees only those: a loop's gain ``r1 / r_k - 1`` is
-    small where its fiber already runs near the drawn peak (MODEL.md, step 4),
+    small where its fiber already runs near the drawn peak (docs/model.md, step 4),
     and such a bump cannot be told from the fiber's own radius. The share
     depends on the yarn (10 % of cotton1's loops lift by less, 17 % of
     silk2's), so it is taken from the generator's loop step on the fitted

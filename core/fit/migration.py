@@ -252,7 +252,7 @@ class HumpSums:
     are taken once over the vertices and an R_min scan then costs
     O(fibers x humps) per R_min instead of O(vertices). ``peak`` is each
     hump's largest radius, ``whole`` whether the fiber covers the hump's
-    centre: a loop lifts an interior maximum of the fiber (MODEL.md, step 4),
+    centre: a loop lifts an interior maximum of the fiber (docs/model.md, step 4),
     and a bump on the edge of a hump cut off by the fiber's end would fit a
     0.5 % wobble with a gain of 0.2 or more.
 
@@ -283,7 +283,7 @@ def _fiber_ends(curves: Curves, theta: np.ndarray) -> tuple[np.ndarray, np.ndarr
 def _loop_ramp(psi: np.ndarray, to_lo: np.ndarray, to_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Every vertex's hump ``j`` and the ramp ``h`` by which a loop on that hump lifts it.
 
-    The generator (MODEL.md, step 4) ramps a loop from the minimum before the
+    The generator (docs/model.md, step 4) ramps a loop from the minimum before the
     maximum ``psi = 2 pi j`` to the one after, ``sin(pi/2 (t - k0) / (k - k0))``,
     which is ``cos(d / 2)`` on a whole hump (``d = psi - 2 pi j``); where the
     fiber ends before the hump's minimum, the ramp starts at the fiber's end

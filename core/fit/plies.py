@@ -6,7 +6,7 @@ along z. The ``K`` ply centres are the helix family of Eq. 4,
     S_i(z) = rho (cos(k z + theta_1 + 2 pi i / K), sin(k z + theta_1 + 2 pi i / K)),
 
 with wavenumber ``k = 2 pi / alpha_ply`` (its sign is the twist direction)
-and ``rho = R_ply / 2`` (the generator's convention, MODEL.md).
+and ``rho = R_ply / 2`` (the generator's convention, docs/model.md).
 
 Without tracked centres the plies are found from the fibers: in the frame
 turning with a trial wavenumber ``k`` the ``K`` plies stand still, so the

@@ -10,7 +10,7 @@ tip radius (R_hair_min + R_hair_span) within 15 %.
 
 rho_loop is compared with the loop density the generator realises on the
 sample (:func:`realised_loop_density`), not the one it was asked for: both
-generators (MODEL.md, step 4) lift at most every interior maximum of a
+generators (docs/model.md, step 4) lift at most every interior maximum of a
 fiber's migration once, so where migration is slow (silk1, s = 0.1: one
 period is 4.6 cm, about a fifth of the fibers peak inside a 1 cm sample)
 fewer loops exist than rho_loop L asks for, and no fit of the sample can see

@@ -1,7 +1,7 @@
 """The loop model of the migration fit (core.fit.migration.fit_loop_humps, refit_with_loops).
 
 Synthetic fibers follow Eq. 3 exactly, and some carry one loop made as the
-generator makes it (MODEL.md step 4): the hump from the migration minimum
+generator makes it (docs/model.md, step 4): the hump from the migration minimum
 before a maximum to the one after (or to the fiber's end, where that comes
 first) is scaled by 1 + g sin(pi/2 (t - k0)/(k - k0)).
 With the migration known the model must give back every R_i and the gains
@@ -78,7 +78,7 @@ def test_loops_that_ramp_down_to_the_fiber_ends_leave_the_radii_exact():
 
 
 def test_scan_recovers_r_min_that_loops_hide_from_eq_7():
-    """Loops on most fibers, each over a hump of 0.4 cm (the grid's s is right here; see README)."""
+    """Loops on most fibers, each over a hump of 0.4 cm (the grid's s is right here; see docs/fitting.md)."""
     curves, _, _ = _yarn(seed=1, loop_share=0.7, s=1.0)
     x, y = curves.points[:, 0], curves.points[:, 1]
     grid, _ = fit_migration(curves, x, y, K)

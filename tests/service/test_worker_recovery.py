@@ -2,7 +2,7 @@
 of a fit, Redis restarted (losing its queue) while jobs wait, bad input, a transient error.
 
 Leases of 4 s and a sweep every second keep recovery quick; the figures are printed
-(``pytest -s``) and the README quotes them.
+(``pytest -s``) and docs/service.md quotes them.
 """
 
 from __future__ import annotations
@@ -31,8 +31,8 @@ from store.blobs import BlobStore
 from store.db import make_engine
 from store.migrate import upgrade
 from store.settings import Settings
-from worker import ledger
-from worker.celery_app import make_celery
+from worker import dispatch
+from worker.broker import make_celery
 
 pytestmark = [pytest.mark.service, pytest.mark.slow]
 
@@ -87,7 +87,7 @@ def _submit(settings, engine, owner, files, **options) -> str:
     job_id = make_job(engine, owner, BlobStore(settings.blob_dir), fibers=files, options=options)
     app = make_celery(settings)
     try:
-        assert ledger.enqueue(job_id, app=app, engine=engine)
+        assert dispatch.enqueue(job_id, app=app, engine=engine)
     finally:
         app.close()
     return job_id
@@ -224,7 +224,7 @@ def test_transient_error_is_retried_with_backoff(settings, engine, owner, worker
     w.wait_ready()
     app = make_celery(settings)
     try:
-        ledger.enqueue(job_id, app=app, engine=engine)
+        dispatch.enqueue(job_id, app=app, engine=engine)
     finally:
         app.close()
     row = wait_for(lambda: (r := job_row(engine, job_id)).stage == "waiting to retry" and r,
