@@ -12,7 +12,7 @@ rests on the row:
 * :func:`complete` creates the yarn and marks the job succeeded in one
   transaction guarded by ``lease_owner``; ``yarns.fit_job_id`` is unique
   besides, so a job yields exactly one yarn however often it ran.
-* :func:`sweep` (run periodically by every worker, :class:`Sweeper`) puts
+* :func:`worker.dispatch.sweep` (run periodically by every worker) puts
   back jobs whose worker died (lease expired) and queued jobs whose message
   the broker lost (Redis restarted without persistence).
 
@@ -38,19 +38,12 @@ from sqlalchemy.orm import Session
 from store.models import FitJob, UtcDateTime, Yarn, new_id, utcnow
 
 __all__ = [
-    "Claim", "Heartbeat", "LeaseLost", "Sweeper",
+    "Claim", "Heartbeat", "LeaseLost",
     "new_lease_owner", "claim", "renew", "complete", "fail", "hold_for_retry",
-    "give_up_if_exhausted", "enqueue", "sweep", "queue_size", "FIT_TASK",
+    "give_up_if_exhausted",
 ]
 
 log = logging.getLogger(__name__)
-
-#: Registered name of the fit task (:func:`worker.tasks.fit_job`).
-FIT_TASK = "yarnfit.fit_job"
-
-#: A queued job is put back on the queue regardless of the queue's length
-#: once it has waited this long since it was last enqueued.
-_STALE_QUEUED_S = 600.0
 
 
 class LeaseLost(Exception):
@@ -231,142 +224,6 @@ def give_up_if_exhausted(engine: Engine, job_id: str, now: datetime | None = Non
     return result.rowcount == 1
 
 
-def _default_app(settings=None):
-    from worker.celery_app import app_for
-
-    return app_for(settings)
-
-
-def enqueue(job_id: str, *, settings=None, app=None, engine: Engine | None = None,
-            countdown: float | None = None, connection=None) -> bool:
-    """Put job ``job_id`` on the queue (the message carries the id only).
-
-    ``settings`` (default: the process settings) names the database and the broker;
-    ``app``/``engine`` override them. Marks the row's ``updated_at`` as the time it
-    was enqueued (the sweep's clock for lost messages). Returns False, after
-    logging, when the broker is unreachable: the job stays queued in the ledger and
-    a worker's sweep enqueues it again once the broker is back, so callers need not
-    fail their request.
-    """
-    if engine is None:
-        from store.db import get_engine
-        from store.settings import get_settings
-
-        engine = get_engine((settings or get_settings()).database_url)
-    app = app or _default_app(settings)
-    with Session(engine) as session:
-        session.execute(
-            update(FitJob).where(FitJob.id == job_id, FitJob.state == "queued")
-            .values(updated_at=utcnow()).execution_options(synchronize_session=False)
-        )
-        session.commit()
-    try:
-        app.send_task(FIT_TASK, args=[job_id], countdown=countdown, connection=connection,
-                      retry=True, retry_policy={"max_retries": 2, "interval_start": 0.2,
-                                                "interval_step": 0.5, "interval_max": 1.0})
-    except Exception as exc:  # any broker failure: the sweep recovers the job
-        log.warning("could not enqueue fit job %s: %s", job_id, exc)
-        return False
-    return True
-
-
-def queue_size(app=None, connection=None) -> int:
-    """Messages waiting in the fit queue (not counting those a worker holds)."""
-    from kombu.exceptions import ChannelError
-
-    from worker.celery_app import FIT_QUEUE
-
-    app = app or _default_app()
-
-    def count(conn) -> int:
-        try:
-            return conn.default_channel.queue_declare(queue=FIT_QUEUE, passive=True).message_count
-        except ChannelError:  # Redis drops the key of an empty list
-            return 0
-
-    if connection is not None:
-        return count(connection)
-    with app.connection_for_write() as conn:
-        return count(conn)
-
-
-@dataclass
-class SweepResult:
-    """What one :func:`sweep` did, by job id."""
-
-    expired: list[str]
-    lost: list[str]
-    given_up: list[str]
-
-
-def sweep(engine: Engine, app=None, grace_s: float = 15.0, now: datetime | None = None) -> SweepResult:
-    """Put back jobs whose worker died and jobs whose queue message was lost.
-
-    * ``running`` with an expired lease: back to ``queued`` and enqueued again
-      (or failed when it used all its attempts).
-    * ``queued`` and last enqueued more than ``grace_s`` ago while the queue is
-      empty (every message a worker holds belongs to a running job, so an empty
-      queue and an unclaimed job mean its message is gone), or more than
-      10 minutes ago whatever the queue holds: enqueued again.
-
-    Several workers sweep at once safely: each change is a conditional UPDATE
-    and only the worker whose UPDATE matched publishes. A duplicate message
-    would be harmless anyway (:func:`claim` refuses a taken or finished job).
-    """
-    app = app or _default_app()
-    now = now or utcnow()
-    result = SweepResult([], [], [])
-    with Session(engine) as session:
-        expired = session.execute(
-            select(FitJob.id, FitJob.attempts, FitJob.max_attempts)
-            .where(FitJob.state == "running", FitJob.lease_expires_at < now)
-        ).all()
-    for job_id, attempts, max_attempts in expired:
-        if attempts >= max_attempts:
-            if give_up_if_exhausted(engine, job_id, now=now):
-                result.given_up.append(job_id)
-            continue
-        with Session(engine) as session:
-            moved = session.execute(
-                update(FitJob)
-                .where(FitJob.id == job_id, FitJob.state == "running", FitJob.lease_expires_at < now)
-                .values(state="queued", lease_owner=None, lease_expires_at=None,
-                        stage="requeued: worker lost", updated_at=now)
-                .execution_options(synchronize_session=False)
-            ).rowcount
-            session.commit()
-        if moved:
-            log.warning("fit job %s: lease expired (worker lost), queued again", job_id)
-            if enqueue(job_id, app=app, engine=engine):
-                result.expired.append(job_id)
-
-    with Session(engine) as session:
-        waiting = session.execute(
-            select(FitJob.id, FitJob.updated_at)
-            .where(FitJob.state == "queued", FitJob.updated_at < now - timedelta(seconds=grace_s))
-        ).all()
-    if not waiting:
-        return result
-    empty = queue_size(app) == 0
-    stale = now - timedelta(seconds=_STALE_QUEUED_S)
-    for job_id, updated_at in waiting:
-        if not (empty or updated_at < stale):
-            continue
-        with Session(engine) as session:
-            touched = session.execute(
-                update(FitJob)
-                .where(FitJob.id == job_id, FitJob.state == "queued", FitJob.updated_at == updated_at)
-                .values(updated_at=now)
-                .execution_options(synchronize_session=False)
-            ).rowcount
-            session.commit()
-        if touched:
-            log.warning("fit job %s: queued but not on the queue, enqueued again", job_id)
-            if enqueue(job_id, app=app, engine=engine):
-                result.lost.append(job_id)
-    return result
-
-
 class Heartbeat:
     """Renews a claim's lease and records the fit's stage and progress.
 
@@ -430,39 +287,3 @@ class Heartbeat:
     def __exit__(self, *_exc) -> None:
         self._stop.set()
         self._thread.join()
-
-
-class Sweeper:
-    """Runs :func:`sweep` every ``interval`` seconds in a daemon thread of a worker.
-
-    ``on_beat`` (optional) is called after each round, e.g. to record liveness.
-    """
-
-    def __init__(self, engine: Engine, app, interval: float, on_beat=None):
-        self.engine = engine
-        self.app = app
-        self.interval = interval
-        self.on_beat = on_beat
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="ledger-sweep", daemon=True)
-
-    def _run(self) -> None:
-        while True:
-            try:
-                sweep(self.engine, self.app, grace_s=self.interval)
-            except Exception as exc:  # database or broker down: try again next round
-                log.warning("ledger sweep failed: %s", exc)
-            if self.on_beat is not None:
-                try:
-                    self.on_beat()
-                except Exception as exc:  # bookkeeping only: the next round tries again
-                    log.warning("worker bookkeeping failed: %s", exc)
-            if self._stop.wait(self.interval):
-                return
-
-    def start(self) -> None:
-        self._thread.start()
-
-    def stop(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=self.interval + 5)

@@ -37,7 +37,8 @@ from store.blobs import BlobStore
 from store.db import get_engine
 from store.models import Preview, utcnow
 from store.settings import Settings, get_settings
-from worker.celery_app import RENDER_QUEUE, RENDER_TASK, app
+from worker.app import app
+from worker.broker import RENDER_QUEUE, RENDER_TASK
 from worker.ledger import new_lease_owner
 
 __all__ = ["render_preview_task", "run_render", "claim", "enqueue_render", "RENDER_TIME_LIMIT_S"]

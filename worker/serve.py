@@ -109,7 +109,8 @@ def run(args: argparse.Namespace) -> int:
     """Run the service until interrupted; returns the exit code."""
     from store.migrate import upgrade
     from store.settings import get_settings
-    from worker.celery_app import app_for, is_embedded_broker, prepare_embedded_broker
+    from worker.app import app_for
+    from worker.broker import is_embedded_broker, prepare_embedded_broker
 
     settings = get_settings()
     if args.concurrency < 1:

@@ -38,7 +38,8 @@ from store.db import get_engine
 from store.models import FitJob, Upload
 from store.settings import Settings, get_settings
 from worker import ledger
-from worker.celery_app import app
+from worker.app import app
+from worker.broker import FIT_TASK
 
 __all__ = ["fit_job", "run_job", "fit_progress", "load_samples", "fit_options", "Outcome", "retry_delay",
            "TRANSIENT_ERRORS"]
@@ -197,7 +198,7 @@ def _one_line(exc: BaseException) -> str:
     return text[:2000] or type(exc).__name__
 
 
-@app.task(bind=True, name=ledger.FIT_TASK, max_retries=None)
+@app.task(bind=True, name=FIT_TASK, max_retries=None)
 def fit_job(self, job_id: str, previous_owner: str | None = None) -> str:
     """Fit job ``job_id`` (see :func:`run_job`); a transient error schedules a retry."""
     outcome = run_job(job_id, previous_owner=previous_owner)

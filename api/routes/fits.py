@@ -84,9 +84,9 @@ def _store(blobs: BlobStore, files: list[UploadFile], role: str, budget: list[in
 
 def _enqueue(job_id: str, settings, engine) -> None:
     """Hand the job to the queue on the app's broker. When the broker is unreachable
-    :func:`worker.ledger.enqueue` logs it and the job stays queued in the ledger, where a
+    :func:`worker.dispatch.enqueue` logs it and the job stays queued in the ledger, where a
     worker's periodic sweep finds it and enqueues it again."""
-    from worker.ledger import enqueue
+    from worker.dispatch import enqueue
 
     enqueue(job_id, settings=settings, engine=engine)
 

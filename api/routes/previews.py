@@ -83,7 +83,7 @@ def _create(session, row: Preview) -> bool:
 
 
 def _enqueue(request: Request, cache_key: str) -> None:
-    from worker.celery_app import app_for
+    from worker.app import app_for
     from worker.render_tasks import enqueue_render
 
     enqueue_render(cache_key, app_for(request.app.state.settings))

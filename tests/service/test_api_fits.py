@@ -185,7 +185,7 @@ def test_the_queue_carries_the_job_id_only(client, key, redis_url):
 
     import redis
 
-    from worker.celery_app import FIT_QUEUE
+    from worker.broker import FIT_QUEUE
 
     r = redis.Redis.from_url(redis_url)
     before = r.llen(FIT_QUEUE)

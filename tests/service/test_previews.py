@@ -36,7 +36,8 @@ def service(request, tmp_path_factory):
     """(client, engine, worker, api key secret) on a migrated database with a live worker."""
     from api.keys import new_secret
     from api.main import create_app
-    from worker.celery_app import app_for, prepare_embedded_broker
+    from worker.app import app_for
+    from worker.broker import prepare_embedded_broker
 
     home = tmp_path_factory.mktemp("previews")
     if request.param == "postgresql-redis":
@@ -228,7 +229,7 @@ def test_a_lost_message_or_a_dead_worker_is_recovered_by_the_next_request(servic
 
 
 def test_a_repeated_message_renders_nothing(service):
-    from worker.celery_app import app_for
+    from worker.app import app_for
     from worker.render_tasks import enqueue_render
 
     client, engine, worker, _ = service

@@ -9,8 +9,8 @@ import threading
 import pytest
 
 from store.settings import Settings
-from worker.celery_app import FIT_QUEUE, make_celery, prune_embedded_broker
-from worker.ledger import FIT_TASK, queue_size
+from worker.broker import FIT_QUEUE, FIT_TASK, make_celery, prune_embedded_broker
+from worker.dispatch import queue_size
 
 
 @pytest.fixture(autouse=True)

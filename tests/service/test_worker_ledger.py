@@ -14,8 +14,8 @@ from workerproc import job_row, make_job, make_owner, yarns_of
 
 from store.db import make_engine
 from store.models import FitJob, utcnow
-from worker import ledger
-from worker.celery_app import FIT_QUEUE, make_celery
+from worker import dispatch, ledger
+from worker.broker import FIT_QUEUE, make_celery
 
 PARAMS = {"plies": 3}  # what complete() stores is opaque to the ledger
 
@@ -151,32 +151,32 @@ def test_sweep_requeues_an_expired_lease(engine, owner, broker):
     job_id = make_job(engine, owner)
     ledger.claim(engine, job_id, "dead-worker", 5)
     _age(engine, job_id, lease_expires_at=utcnow() - timedelta(seconds=1))
-    result = ledger.sweep(engine, app, grace_s=15)
+    result = dispatch.sweep(engine, app, grace_s=15)
     assert job_id in result.expired
     row = job_row(engine, job_id)
     assert row.state == "queued" and row.lease_owner is None
     assert r.llen(FIT_QUEUE) == 1
     # A second sweep right after finds nothing to do.
-    again = ledger.sweep(engine, app, grace_s=15)
+    again = dispatch.sweep(engine, app, grace_s=15)
     assert job_id not in again.expired + again.lost and r.llen(FIT_QUEUE) == 1
 
 
 def test_sweep_reenqueues_a_queued_job_only_when_its_message_is_gone(engine, owner, broker):
     app, r = broker
     job_id = make_job(engine, owner)
-    assert ledger.enqueue(job_id, app=app, engine=engine)
+    assert dispatch.enqueue(job_id, app=app, engine=engine)
     assert r.llen(FIT_QUEUE) == 1
     _age(engine, job_id, updated_at=utcnow() - timedelta(seconds=60))
     # The message is still on the queue: nothing is added.
-    assert job_id not in ledger.sweep(engine, app, grace_s=15).lost
+    assert job_id not in dispatch.sweep(engine, app, grace_s=15).lost
     assert r.llen(FIT_QUEUE) == 1
     # Redis lost its data (restart without persistence): the sweep sends the job again.
     r.flushdb()
-    assert job_id in ledger.sweep(engine, app, grace_s=15).lost
+    assert job_id in dispatch.sweep(engine, app, grace_s=15).lost
     assert r.llen(FIT_QUEUE) == 1
     # A job enqueued moments ago is left alone even on an empty queue (a worker may be
     # about to claim it).
     fresh = make_job(engine, owner)
     r.flushdb()
     _age(engine, job_id, state="succeeded")
-    assert fresh not in ledger.sweep(engine, app, grace_s=15).lost
+    assert fresh not in dispatch.sweep(engine, app, grace_s=15).lost
