@@ -1,58 +1,187 @@
-"""The recovered-vs-true table of the README: the nine reference yarns fitted from fibers alone.
+"""Recovered vs true on the nine reference yarns, fitted from fibers alone; writes docs/fitting-results.md.
 
-Run: ``.venv/bin/python bench/fit_table.py`` (from the repository root). Prints
-a Markdown table, fitted / true per parameter; KS is the Kolmogorov distance
-of the radial distribution 2R p(R)/q (Eqs. 9-10) between fitted and true
-(eps, beta); rho_loop is compared with the loop density the generator
-realises on the sample (``tests.fit.acceptance.realised_loop_density``); loop
-peak and hair tip are means (cm).
+Run: ``.venv/bin/python bench/fit_table.py [--out docs]`` (from the repository
+root). Fits each reference yarn (``tests/data/<name>_seed1.txt.gz``, no ply
+centres) and writes ``fitting-results.md`` (the tables, fitted / true per
+parameter), ``fit-recovery.png`` (fitted / true as a plot, and the KS
+distances) and ``fit-stages.png`` (seconds per stage) to ``--out``; prints
+the tables as well. KS is the Kolmogorov distance of the radial distribution
+2R p(R)/q (Eqs. 9-10) between fitted and true (eps, beta); rho_loop is
+compared with the loop density the generator realises on the sample
+(``tests.fit.acceptance.realised_loop_density``); loop peak and hair tip are
+means (cm).
 """
 
 from __future__ import annotations
 
+import argparse
+import os
 import sys
+import time
+from dataclasses import dataclass
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from core.fit import FitOptions, MeasuredSample, fit_yarn  # noqa: E402
+import matplotlib  # noqa: E402
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from core.fit import STAGES, FitOptions, MeasuredSample, fit_yarn  # noqa: E402
 from core.fit.density import kolmogorov_distance  # noqa: E402
 from core.formats.fiber_txt import read_fiber_txt  # noqa: E402
+from core.model import YarnParams  # noqa: E402
 from core.presets import PRESET_NAMES, load_preset, load_preset_file  # noqa: E402
-from tests.fit.acceptance import realised_loop_density  # noqa: E402
+from tests.fit.acceptance import RADIAL_KS_TOLERANCE, realised_loop_density  # noqa: E402
 
-DATA = Path(__file__).resolve().parents[1] / "tests" / "data"
-COLUMNS = ("yarn", "K", "m", "R_ply", "α_ply", "α", "e_X", "e_Y", "ε", "β", "KS", "R_min", "s",
-           "ρ_loop (realised)", "ρ_hair", "loop peak", "hair tip")
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "tests" / "data"
 
 
-def _pair(a: float, b: float) -> str:
-    return f"{a:.4g} / {b:.4g}"
+def _values(p: YarnParams) -> dict[str, float]:
+    """The compared quantities of a parameter set, by column name."""
+    return {"K": p.plies, "m": p.fibers_per_ply, "R_ply": p.ply_radius, "α_ply": p.ply_pitch,
+            "α": p.fiber_pitch, "e_X": p.ellipse_x, "e_Y": p.ellipse_y, "ε": p.density_epsilon,
+            "β": p.density_beta, "R_min": p.migration_min, "s": p.migration_frequency,
+            "ρ_loop": p.loop_density, "ρ_hair": p.hair_density, "loop peak": p.loop_max_radius.mean,
+            "hair tip": p.hair_min_radius.mean + p.hair_span_radius.mean}
+
+
+#: The tables of the page: (title, columns); KS joins the fiber table.
+TABLES = (("Plies and twist", ("K", "m", "R_ply", "α_ply", "α", "e_X", "e_Y")),
+          ("Fibers", ("ε", "β", "KS", "R_min", "s")),
+          ("Flyaways", ("ρ_loop", "ρ_hair", "loop peak", "hair tip")))
+#: Plotted as fitted / true (ε and β are weakly identified one by one: KS stands for them).
+RATIO_COLUMNS = ("m", "R_ply", "α_ply", "α", "e_X", "e_Y", "R_min", "s", "ρ_loop", "ρ_hair",
+                 "loop peak", "hair tip")
+
+
+@dataclass
+class Row:
+    name: str
+    fit: dict[str, float]
+    true: dict[str, float]
+    ks: float
+    timings: dict[str, float]
+
+
+def fit_row(name: str) -> Row:
+    """Fit reference yarn ``name`` from its fibers and compare with its preset."""
+    fibers = read_fiber_txt(DATA / f"{name}_seed1.txt.gz")
+    truth = load_preset(name)
+    result = fit_yarn(MeasuredSample(fibers), FitOptions())
+    fit = result.params
+    true = _values(truth)
+    true["ρ_loop"] = realised_loop_density(truth, load_preset_file(name).sample.length)
+    ks = kolmogorov_distance((fit.density_epsilon, fit.density_beta),
+                             (truth.density_epsilon, truth.density_beta))
+    return Row(name, _values(fit), true, ks, dict(result.timings))
+
+
+def _cell(row: Row, column: str) -> str:
+    if column == "KS":
+        return f"{row.ks:.3f}"
+    if column in ("K", "m"):
+        return f"{row.fit[column]:.0f} / {row.true[column]:.0f}"
+    return f"{row.fit[column]:.4g} / {row.true[column]:.4g}"
+
+
+def markdown_tables(rows: list[Row]) -> str:
+    out = []
+    for title, columns in TABLES:
+        out += [f"### {title}", "", "| yarn | " + " | ".join(columns) + " |",
+                "|---|" + "---|" * len(columns)]
+        out += ["| " + " | ".join([r.name] + [_cell(r, c) for c in columns]) + " |" for r in rows]
+        out.append("")
+    return "\n".join(out)
+
+
+def plot_recovery(rows: list[Row], path: Path) -> None:
+    fig, (ax, ax_ks) = plt.subplots(1, 2, figsize=(11, 4.2), width_ratios=(3, 1))
+    xs = range(len(RATIO_COLUMNS))
+    for i, r in enumerate(rows):
+        ratios = [r.fit[c] / r.true[c] for c in RATIO_COLUMNS]
+        ax.plot([x + (i - 4) * 0.06 for x in xs], ratios, "o", ms=4, label=r.name)
+    ax.axhline(1.0, color="0.3", lw=0.8)
+    ax.set_xticks(list(xs), RATIO_COLUMNS, rotation=45, ha="right")
+    ax.set_ylabel("fitted / true")
+    ax.set_title("Recovered parameters, nine reference yarns")
+    ax.legend(fontsize=7, ncol=3)
+    ax.grid(axis="y", alpha=0.3)
+    ax_ks.barh([r.name for r in rows], [r.ks for r in rows], color="tab:blue")
+    ax_ks.axvline(RADIAL_KS_TOLERANCE, color="tab:red", lw=1, label="tolerance")
+    ax_ks.invert_yaxis()
+    ax_ks.set_xlabel("KS of 2R p(R)/q")
+    ax_ks.set_title("Density (ε, β)")
+    ax_ks.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_stages(rows: list[Row], path: Path) -> None:
+    fig, ax = plt.subplots(figsize=(8, 4.2))
+    left = [0.0] * len(rows)
+    for stage in STAGES:
+        widths = [r.timings.get(stage, 0.0) for r in rows]
+        ax.barh([r.name for r in rows], widths, left=left, label=stage)
+        left = [a + b for a, b in zip(left, widths)]
+    ax.invert_yaxis()
+    ax.set_xlabel("seconds")
+    ax.set_title("Fit time per stage (1 cm of each yarn)")
+    ax.legend(fontsize=7, ncol=len(STAGES), loc="upper center", bbox_to_anchor=(0.5, -0.18))
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def page(rows: list[Row], load: tuple[float, float, float]) -> str:
+    totals = [sum(r.timings.values()) for r in rows]
+    return f"""# Fitting results
+
+Generated by `bench/fit_table.py`; do not edit by hand. How the fit
+works is in [fitting.md](fitting.md).
+
+The nine reference yarns (`tests/data/<name>_seed1.txt.gz`, made by
+the authors' generator from the paper's parameters) fitted from their
+fibers alone, without ply centres. Cells are fitted / true.
+
+![Fitted / true per parameter and KS per yarn](fit-recovery.png)
+
+KS is the Kolmogorov distance of the radial distribution
+2R p(R)/q (Eqs. 9-10) between fitted and true (ε, β); the
+acceptance tolerance is {RADIAL_KS_TOLERANCE}. ρ_loop is compared
+with the loop density the generator realises on the sample. Loop
+peak and hair tip are means (cm).
+
+{markdown_tables(rows)}
+## Time per stage
+
+![Seconds per stage and yarn](fit-stages.png)
+
+Wall time per stage, validation included: {min(totals):.1f} to
+{max(totals):.1f} s per yarn, at a load average of {load[0]:.1f} on
+{os.cpu_count()} shared cores. Wall times grow with the load;
+`bench/fit.py` prints the same figures as a table.
+"""
 
 
 def main() -> None:
-    print("| " + " | ".join(COLUMNS) + " |")
-    print("|" + "---|" * len(COLUMNS))
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=ROOT / "docs", help="folder of the page and pictures")
+    opts = ap.parse_args()
+    rows = []
     for name in PRESET_NAMES:
-        truth = load_preset(name)
-        fit = fit_yarn(MeasuredSample(read_fiber_txt(DATA / f"{name}_seed1.txt.gz")),
-                       FitOptions(validate_fit=False)).params
-        ks = kolmogorov_distance((fit.density_epsilon, fit.density_beta),
-                                 (truth.density_epsilon, truth.density_beta))
-        length = load_preset_file(name).sample.length
-        cells = [name, _pair(fit.plies, truth.plies), _pair(fit.fibers_per_ply, truth.fibers_per_ply),
-                 _pair(fit.ply_radius, truth.ply_radius), _pair(fit.ply_pitch, truth.ply_pitch),
-                 _pair(fit.fiber_pitch, truth.fiber_pitch), _pair(fit.ellipse_x, truth.ellipse_x),
-                 _pair(fit.ellipse_y, truth.ellipse_y), _pair(fit.density_epsilon, truth.density_epsilon),
-                 _pair(fit.density_beta, truth.density_beta), f"{ks:.3f}",
-                 _pair(fit.migration_min, truth.migration_min),
-                 _pair(fit.migration_frequency, truth.migration_frequency),
-                 _pair(fit.loop_density, realised_loop_density(truth, length)),
-                 _pair(fit.hair_density, truth.hair_density),
-                 _pair(fit.loop_max_radius.mean, truth.loop_max_radius.mean),
-                 _pair(fit.hair_min_radius.mean + fit.hair_span_radius.mean,
-                       truth.hair_min_radius.mean + truth.hair_span_radius.mean)]
-        print("| " + " | ".join(cells) + " |", flush=True)
+        t = time.perf_counter()
+        rows.append(fit_row(name))
+        print(f"{name}: fitted in {time.perf_counter() - t:.1f} s", file=sys.stderr, flush=True)
+    load = os.getloadavg()
+    opts.out.mkdir(parents=True, exist_ok=True)
+    plot_recovery(rows, opts.out / "fit-recovery.png")
+    plot_stages(rows, opts.out / "fit-stages.png")
+    (opts.out / "fitting-results.md").write_text(page(rows, load))
+    print(markdown_tables(rows))
 
 
 if __name__ == "__main__":

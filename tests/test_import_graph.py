@@ -9,6 +9,7 @@ failing is still a knot a reader has to untie.
 from __future__ import annotations
 
 import ast
+from functools import cache
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -49,6 +50,7 @@ def _imported(name: str, node: ast.AST, modules: dict[str, Path]) -> set[str]:
     return out
 
 
+@cache
 def import_graph() -> dict[str, set[str]]:
     modules = _modules()
     graph = {}
