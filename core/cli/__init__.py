@@ -24,8 +24,8 @@ _CORE_COMMANDS = ("core.cli.params_cmds", "core.cli.generate_cmd", "core.cli.deg
 
 
 def _command_name(argv: list[str]) -> str | None:
-    """The command ``argv`` names (the top-level parser has no option taking a value)."""
-    return next((a for a in argv if not a.startswith("-")), None)
+    """The command ``argv`` starts with (None for ``-h`` or nothing: all commands are shown)."""
+    return argv[0] if argv and not argv[0].startswith("-") else None
 
 
 def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:

@@ -26,3 +26,4 @@ def test_core_command_leaves_out_plugins_and_help_lists_them():
     core_only = build_parser(["generate", "--help"])
     assert "serve" not in core_only.format_help()
     assert "generate" in core_only.format_help()
+    assert "serve" in build_parser(["-h", "generate"]).format_help()
