@@ -33,8 +33,10 @@ from store.settings import Settings, get_settings
 __all__ = ["make_celery", "is_embedded_broker", "prune_embedded_broker", "prepare_embedded_broker",
            "FIT_QUEUE", "FIT_TASK", "RENDER_QUEUE", "RENDER_TASK"]
 
-#: The queue the fit tasks go through.
+#: The queue the fit tasks go through, and the registered name of the fit task
+#: (:func:`worker.tasks.fit_job`).
 FIT_QUEUE = "yarnfit.fits"
+FIT_TASK = "yarnfit.fit_job"
 
 #: The queue the preview renders go through, and the registered name of the render task
 #: (:func:`worker.render_tasks.render_preview_task`).
@@ -44,9 +46,6 @@ RENDER_TASK = "yarnfit.render_preview"
 #: Seconds beyond the soft time limit before the pool kills a task's process.
 _HARD_LIMIT_MARGIN_S = 60
 
-
-#: Registered name of the fit task (:func:`worker.tasks.fit_job`).
-FIT_TASK = "yarnfit.fit_job"
 
 def is_embedded_broker(broker_url: str) -> bool:
     """True for the embedded broker (kombu's SQLAlchemy transport)."""
