@@ -18,16 +18,38 @@ setup() {
         "$VENV/bin/python" -m pip install --quiet -e ".[test]"
         touch "$stamp"
     fi
+    vendor_three
+}
+
+THREE_VERSION=0.170.0
+STATIC=api/dashboard_static
+
+vendor_three() {
+    # three.js for the dashboard's 3D view, from npm at a pinned version, copied into the
+    # static folder (gitignored); OrbitControls imports the module file by its path.
+    [ -f "$STATIC/three.module.min.js.$THREE_VERSION" ] && return 0
+    if ! command -v npm >/dev/null 2>&1; then
+        echo "run.sh: npm is missing; the dashboard's 3D view needs three.js (apt-get install npm)" >&2
+        return 0
+    fi
+    tmp=$(mktemp -d)
+    npm install --silent --no-save --no-audit --no-fund --prefix "$tmp" "three@$THREE_VERSION"
+    cp "$tmp/node_modules/three/build/three.module.min.js" "$STATIC/three.module.min.js"
+    sed "s#from 'three'#from './three.module.min.js'#" \
+        "$tmp/node_modules/three/examples/jsm/controls/OrbitControls.js" > "$STATIC/OrbitControls.js"
+    rm -rf "$tmp" "$STATIC"/three.module.min.js.*
+    touch "$STATIC/three.module.min.js.$THREE_VERSION"
 }
 
 system_packages() {
     # Debian packages, installed when missing (non-fatal): libllvm19 for Mitsuba's llvm_ad_rgb
     # variant (an older libLLVM aborts on the first render; scalar_rgb is the fallback),
-    # chromium for the dashboard's browser tests and docker-compose to validate
+    # chromium for the dashboard's browser tests, npm for its three.js and docker-compose to validate
     # docker-compose.yml without an engine (those tests skip, saying why, without them).
     command -v apt-get >/dev/null 2>&1 || return 0
     missing=()
     dpkg -s libllvm19 >/dev/null 2>&1 || missing+=(libllvm19)
+    command -v npm >/dev/null 2>&1 || missing+=(npm)
     [ -x /usr/bin/chromium ] || missing+=(chromium)
     command -v docker-compose >/dev/null 2>&1 || docker compose version >/dev/null 2>&1 \
         || missing+=(docker-compose)

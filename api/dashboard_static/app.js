@@ -1,66 +1,16 @@
 // The yarnfit dashboard: a single page over the service's own HTTP API.
-// Views (by URL hash): #/ library, #/yarns/ID yarn, #/jobs, #/jobs/ID, #/upload.
+// Views (by URL hash): #/ library, #/yarns/ID yarn, #/compare?ids=A,B, #/jobs, #/jobs/ID, #/upload.
 // Every value from the API is put into the page as text (never as HTML).
 
-const KEY_STORAGE = "yarnfit.apiKey";
+import { ApiFailure, api, badge, errorText, failureOf, fmt, getKey, h, inlineError, keyPanel, shortId, sleep, yarnLink } from "./common.js";
+import { paramsTables } from "./params.js";
+import { compareView, previewUrl, rendered, reportFigures, thumbnail, yarnVisuals } from "./visual.js";
+
 const PAGE_SIZE = 25;
 const POLL_MS = 1000;
 const JOBS_POLL_MS = 2000;
 const CHILD_SCAN_LIMIT = 1000; // yarns scanned for the children of a yarn (GET /yarns has no parent filter)
 const GEOMETRY_FORMATS = ["bcc", "txt", "obj", "ply", "mitsuba"];
-
-// ---------------------------------------------------------------- API access
-
-class ApiFailure extends Error {
-  constructor(status, code, message, field) {
-    super(message);
-    Object.assign(this, { status, code, field });
-  }
-}
-
-async function failureOf(res) {
-  let err = { code: `http_${res.status}`, message: `${res.status} ${res.statusText || "error"}` };
-  try {
-    const body = await res.json();
-    if (body && body.error && body.error.message) err = body.error;
-  } catch { /* not the API's JSON error body */ }
-  return new ApiFailure(res.status, err.code, err.message, err.field ?? null);
-}
-
-async function api(path, { method = "GET", body, key, signal } = {}) {
-  const headers = { Accept: "application/json" };
-  if (key) headers["X-API-Key"] = key;
-  let res;
-  try {
-    res = await fetch(path, { method, body, headers, signal });
-  } catch (e) {
-    if (e.name === "AbortError") throw e;
-    throw new ApiFailure(0, "network", `the service did not answer (${e.message})`, null);
-  }
-  if (!res.ok) throw await failureOf(res);
-  return { status: res.status, data: res.status === 204 ? null : await res.json() };
-}
-
-const getKey = () => sessionStorage.getItem(KEY_STORAGE) || "";
-const setKey = (k) => (k ? sessionStorage.setItem(KEY_STORAGE, k) : sessionStorage.removeItem(KEY_STORAGE));
-
-// ---------------------------------------------------------------- DOM helpers
-
-function h(tag, attrs = {}, ...children) {
-  const el = document.createElement(tag);
-  for (const [k, v] of Object.entries(attrs)) {
-    if (v === null || v === undefined || v === false) continue;
-    if (k.startsWith("on")) el.addEventListener(k.slice(2), v);
-    else if (k === "class") el.className = v;
-    else if (v === true) el.setAttribute(k, "");
-    else el.setAttribute(k, String(v));
-  }
-  for (const c of children.flat()) {
-    if (c === null || c === undefined || c === false) continue;
-    el.append(c instanceof Node ? c : document.createTextNode(String(c)));
-  }
-  return el;
-}
 
 const view = () => document.getElementById("view");
 
@@ -71,92 +21,9 @@ function showError(err) {
   box.hidden = false;
 }
 
-function errorText(err) {
-  const where = err.field ? ` (field: ${err.field})` : "";
-  return h("span", {}, h("strong", {}, err.code ? `${err.code}: ` : "Error: "), err.message + where);
-}
-
-function inlineError(err) {
-  return h("p", { class: "error inline", role: "alert" }, errorText(err));
-}
-
-function fmt(v) {
-  if (typeof v !== "number") return String(v);
-  if (Number.isInteger(v)) return String(v);
-  return String(Number(v.toPrecision(5)));
-}
-
-const shortId = (id) => (id && id.length > 12 ? id.slice(0, 8) + "…" : id);
 // The API's times are UTC; a time without a zone is read as UTC.
 const when = (iso) => (iso ? new Date(/(Z|[+-]\d\d:?\d\d)$/i.test(iso) ? iso : iso + "Z").toLocaleString() : "—");
-const yarnLink = (id, text) => h("a", { href: `#/yarns/${encodeURIComponent(id)}` }, text ?? shortId(id));
 const jobLink = (id, text) => h("a", { href: `#/jobs/${encodeURIComponent(id)}` }, text ?? shortId(id));
-const badge = (text, kind) => h("span", { class: `badge badge-${kind || text}` }, text);
-
-// ---------------------------------------------------------------- parameters (Table 1)
-
-// Groups and symbols follow Table 1 of the paper; lengths are centimetres.
-const PARAM_GROUPS = [
-  { title: "Ply twisting", ref: "Eq. 4", rows: [
-    ["plies", "K", "plies per yarn", ""],
-    ["ply_radius", "R_ply", "yarn radius (ply centres at R_ply/2)", "cm"],
-    ["ply_pitch", "α_ply", "ply twist pitch, signed by direction", "cm/turn"],
-  ] },
-  { title: "Ply cross section", ref: "§3.2", rows: [
-    ["ellipse_x", "e_X", "semi-axis along the tangent", "cm"],
-    ["ellipse_y", "e_Y", "semi-axis along the radius", "cm"],
-  ] },
-  { title: "Per-ply fiber count", ref: "§3.2", rows: [
-    ["fibers_per_ply", "m", "regular fibers per ply", ""],
-  ] },
-  { title: "Cross-sectional fiber distribution", ref: "Eq. 1", rows: [
-    ["density_epsilon", "ε", "density floor", ""],
-    ["density_beta", "β", "density fall-off", ""],
-  ] },
-  { title: "Fiber twisting", ref: "Eq. 2", rows: [
-    ["fiber_pitch", "α", "fiber twist pitch, signed by direction", "cm/turn"],
-  ] },
-  { title: "Fiber migration", ref: "Eq. 3", rows: [
-    ["migration_min", "R_min", "smallest radius, relative to the fiber's R_i", ""],
-    ["migration_max", "R_max", "largest radius, relative to the fiber's R_i", ""],
-    ["migration_frequency", "s", "migration cycles per fiber turn", ""],
-  ] },
-  { title: "Improved flyaway fiber distribution", ref: "§4.3, Eq. 11; shapes are normal: mean ± std", rows: [
-    ["loop_density", "ρ_loop", "loop flyaways per length per ply", "1/cm"],
-    ["hair_density", "ρ_hair", "hair flyaways per length per ply", "1/cm"],
-    ["loop_max_radius", "R^loop_max", "loop peak radius", "cm"],
-    ["hair_min_radius", "R^hair_min", "radius where a hair leaves", "cm"],
-    ["hair_span_radius", "R^hair_span", "radial extent of a hair", "cm"],
-    ["hair_span_z", "z^hair_span", "axial extent of a hair", "cm"],
-    ["hair_span_theta", "θ^hair_span", "angular extent of a hair", "rad"],
-  ] },
-];
-
-// "R_ply" -> R with subscript ply; "R^loop_max" -> R with superscript loop and subscript max.
-function symbol(sym) {
-  const [, base, sup, sub] = sym.match(/^([^_^]+)(?:\^([^_]+))?(?:_(.+))?$/);
-  if (sup) return h("span", { class: "sym" }, base, h("span", { class: "scripts" }, h("sup", {}, sup), h("sub", {}, sub)));
-  return h("span", { class: "sym" }, base, sub ? h("sub", {}, sub) : null);
-}
-
-function valueCell(v) {
-  if (v && typeof v === "object" && "mean" in v) {
-    return h("td", { class: "num", "data-value": JSON.stringify(v) },
-      `${fmt(v.mean)} ± ${fmt(v.std)}`);
-  }
-  return h("td", { class: "num", "data-value": JSON.stringify(v) }, fmt(v));
-}
-
-function paramsTables(params) {
-  return PARAM_GROUPS.map((g) => h("table", { class: "params" },
-    h("caption", {}, g.title, h("span", { class: "ref" }, g.ref)),
-    h("thead", {}, h("tr", {}, h("th", { scope: "col", class: "c-sym" }, "Symbol"), h("th", { scope: "col" }, "Meaning"),
-      h("th", { scope: "col", class: "num c-val" }, "Value"), h("th", { scope: "col", class: "c-unit" }, "Unit"))),
-    h("tbody", {}, g.rows.map(([field, sym, meaning, unit]) => h("tr", { "data-field": field },
-      h("th", { scope: "row" }, symbol(sym)), h("td", {}, meaning), valueCell(params[field]),
-      h("td", { class: "unit" }, unit)))),
-  ));
-}
 
 // ---------------------------------------------------------------- library view
 
@@ -174,6 +41,24 @@ async function nameOf(id, signal) {
   return yarnNames.get(id);
 }
 
+const LIBRARY_PAGE = 100;
+const COMPARE_MAX = 4;
+
+function yarnCard(y, signal, picked, onPick) {
+  const box = h("input", { type: "checkbox", id: `pick-${y.id}`, checked: picked.has(y.id),
+    onchange: (e) => onPick(y.id, e.target.checked) });
+  return h("li", { class: "card", "data-id": y.id, "data-source": y.source },
+    thumbnail(y, signal),
+    h("h2", { class: "card-name" }, yarnLink(y.id, y.name)),
+    h("dl", { class: "card-meta" },
+      h("dt", {}, "Material"), h("dd", { class: "material" }, y.material ?? "—"),
+      h("dt", {}, "K × m"), h("dd", { class: "counts", "data-plies": y.params.plies, "data-m": y.params.fibers_per_ply },
+        `${y.params.plies} × ${y.params.fibers_per_ply}`),
+      h("dt", {}, "Source"), h("dd", { class: "source" }, badge(y.source)),
+      y.parent_id ? [h("dt", {}, "Parent"), h("dd", { class: "parent" }, yarnLink(y.parent_id))] : null),
+    h("label", { class: "pick", for: `pick-${y.id}` }, box, "Compare"));
+}
+
 async function libraryView(ctx, query) {
   const state = {
     name: query.get("name") || "", material: query.get("material") || "",
@@ -186,24 +71,32 @@ async function libraryView(ctx, query) {
   const sourceIn = h("select", { id: "f-source", name: "source" },
     ["", "preset", "fit", "created", "derived"].map((s) =>
       h("option", { value: s, selected: s === state.source }, s || "any")));
-  const body = h("tbody", {});
-  const table = h("table", { class: "library", "aria-live": "polite" },
-    h("caption", { class: "sr-only" }, "Yarns of the library"),
-    h("thead", {}, h("tr", {}, ["Name", "Material", "Plies (K)", "Fibers per ply (m)", "Source", "Parent"]
-      .map((t, i) => h("th", { scope: "col", class: i === 2 || i === 3 ? "num" : null }, t)))),
-    body);
+  const cards = h("ul", { class: "cards library", "aria-label": "Yarns of the library", "aria-live": "polite" });
   const summary = h("span", { class: "summary" });
-  const prev = h("button", { type: "button", onclick: () => go(state.offset - PAGE_SIZE) }, "← Previous");
-  const next = h("button", { type: "button", onclick: () => go(state.offset + PAGE_SIZE) }, "Next →");
+  const prev = h("button", { type: "button", onclick: () => go(state.offset - LIBRARY_PAGE) }, "← Previous");
+  const next = h("button", { type: "button", onclick: () => go(state.offset + LIBRARY_PAGE) }, "Next →");
   const problem = h("div", {});
+  const picked = new Set((query.get("pick") || "").split(",").filter(Boolean));
+  const compare = h("a", { id: "compare-link", class: "button", href: "#/compare" }, "Compare");
+  const pickNote = h("span", { class: "hint", "aria-live": "polite" });
+  function onPick(id, on) {
+    if (on) picked.add(id); else picked.delete(id);
+    const n = picked.size;
+    const ok = n >= 2 && n <= COMPARE_MAX;
+    compare.href = `#/compare?ids=${[...picked].map(encodeURIComponent).join(",")}`;
+    compare.setAttribute("aria-disabled", String(!ok));
+    pickNote.textContent = `${n} picked; compare 2 to ${COMPARE_MAX} yarns.`;
+  }
+  onPick(null, false);
 
   view().replaceChildren(
     h("h1", {}, "Yarn library"),
     h("form", { class: "filters", role: "search", onsubmit: (e) => { e.preventDefault(); go(0); } },
       h("label", { for: "f-name" }, "Name contains", nameIn),
       h("label", { for: "f-material" }, "Material", materialIn, materials),
-      h("label", { for: "f-source" }, "Source", sourceIn)),
-    problem, table, h("div", { class: "pager" }, prev, summary, next));
+      h("label", { for: "f-source" }, "Source", sourceIn),
+      h("div", { class: "compare-bar" }, compare, pickNote)),
+    problem, cards, h("div", { class: "pager" }, prev, summary, next));
 
   let timer = 0;
   const later = () => { clearTimeout(timer); timer = setTimeout(() => go(0), 250); };
@@ -227,34 +120,28 @@ async function libraryView(ctx, query) {
   let loading = 0;
   async function load() {
     const mine = ++loading;
-    const q = new URLSearchParams({ limit: PAGE_SIZE, offset: state.offset });
+    const q = new URLSearchParams({ limit: LIBRARY_PAGE, offset: state.offset });
     for (const k of ["name", "material", "source"]) if (state[k]) q.set(k, state[k]);
-    table.setAttribute("aria-busy", "true");
+    cards.setAttribute("aria-busy", "true");
     try {
       const page = (await api(`/yarns?${q}`, { signal: ctx.signal })).data;
       if (mine !== loading) return;
       problem.replaceChildren();
       for (const y of page.items) yarnNames.set(y.id, y.name);
-      body.replaceChildren(...page.items.map((y) => h("tr", { "data-id": y.id },
-        h("td", {}, yarnLink(y.id, y.name)), h("td", {}, y.material ?? "—"),
-        h("td", { class: "num" }, y.params.plies), h("td", { class: "num" }, y.params.fibers_per_ply),
-        h("td", {}, badge(y.source)),
-        h("td", { class: "parent" }, y.parent_id ? yarnLink(y.parent_id) : "—"))));
-      if (!page.items.length) {
-        body.replaceChildren(h("tr", {}, h("td", { colspan: 6, class: "empty" }, "No yarn matches these filters.")));
-      }
+      cards.replaceChildren(...page.items.map((y) => yarnCard(y, ctx.signal, picked, onPick)));
+      if (!page.items.length) cards.replaceChildren(h("li", { class: "empty" }, "No yarn matches these filters."));
       const first = page.total ? page.offset + 1 : 0;
       summary.textContent = `${first}–${page.offset + page.items.length} of ${page.total}`;
       prev.disabled = page.offset === 0;
       next.disabled = page.offset + page.items.length >= page.total;
-      for (const cell of body.querySelectorAll("td.parent a")) {
+      for (const cell of cards.querySelectorAll("dd.parent a")) {
         const id = decodeURIComponent(cell.getAttribute("href").slice("#/yarns/".length));
         nameOf(id, ctx.signal).then((n) => { cell.textContent = n; }, () => {});
       }
     } catch (e) {
       if (e.name !== "AbortError") problem.replaceChildren(inlineError(e));
     } finally {
-      table.removeAttribute("aria-busy");
+      cards.removeAttribute("aria-busy");
     }
   }
 
@@ -271,33 +158,20 @@ async function libraryView(ctx, query) {
 const PREVIEW = { width: 512, height: 256, spp: 16, length: 1 };
 
 function previewSection(yarn, signal) {
-  const url = `/yarns/${encodeURIComponent(yarn.id)}/preview.png?${new URLSearchParams(PREVIEW)}`;
+  const url = previewUrl(yarn.id, PREVIEW);
   const status = h("p", { class: "hint", "aria-live": "polite" }, "Rendering…");
   const frame = h("figure", { class: "preview", "data-state": "queued" }, status);
-  (async () => {
-    while (!signal.aborted) {
-      const res = await fetch(url, { signal });
-      if (res.status === 202) {
-        const body = await res.json();
-        frame.dataset.state = body.state;
-        status.textContent = body.state === "rendering" ? "Rendering…" : "Rendering… (waiting for a worker)";
-        await sleep(1000 * (Number(res.headers.get("Retry-After")) || body.retry_after || 1), signal);
-        continue;
-      }
-      if (!res.ok) {
-        frame.dataset.state = "failed";
-        frame.replaceChildren(inlineError(await failureOf(res)));
-        return;
-      }
-      // ready: the image loads from the same URL (the browser's cache has it, keyed by its ETag)
-      const img = h("img", { src: url, width: PREVIEW.width, height: PREVIEW.height,
-        alt: `Mitsuba 3 render of ${PREVIEW.length} cm of ${yarn.name}` });
-      frame.dataset.state = "ready";
-      frame.replaceChildren(img, h("figcaption", { class: "hint" },
-        `${PREVIEW.length} cm of yarn generated from these parameters, path traced by Mitsuba 3 at ${PREVIEW.spp} samples per pixel.`));
-      return;
-    }
-  })().catch((e) => {
+  rendered(url, signal, (state) => {
+    frame.dataset.state = state;
+    status.textContent = state === "rendering" ? "Rendering…" : "Rendering… (waiting for a worker)";
+  }).then(() => {
+    // the image loads from the same URL (the browser's cache has it, keyed by its ETag)
+    const img = h("img", { src: url, width: PREVIEW.width, height: PREVIEW.height,
+      alt: `Mitsuba 3 render of ${PREVIEW.length} cm of ${yarn.name}` });
+    frame.dataset.state = "ready";
+    frame.replaceChildren(img, h("figcaption", { class: "hint" },
+      `${PREVIEW.length} cm of yarn generated from these parameters, path traced by Mitsuba 3 at ${PREVIEW.spp} samples per pixel.`));
+  }, (e) => {
     if (e.name === "AbortError") return;
     frame.dataset.state = "failed";
     frame.replaceChildren(inlineError(e instanceof ApiFailure ? e : new ApiFailure(0, "network", e.message, null)));
@@ -411,6 +285,7 @@ async function yarnView(ctx, id) {
       h("dt", {}, "Owner"), h("dd", {}, yarn.owner_id ? h("code", {}, yarn.owner_id) : "none (preset)"),
       h("dt", {}, "Created"), h("dd", {}, when(yarn.created_at)),
       yarn.notes ? [h("dt", {}, "Notes"), h("dd", {}, yarn.notes)] : null),
+    yarnVisuals(ctx, yarn),
     previewSection(yarn, ctx.signal),
     h("div", { class: "columns" },
       h("section", { "aria-labelledby": "h-params", class: "wide" },
@@ -421,14 +296,16 @@ async function yarnView(ctx, id) {
           h("ul", { class: "downloads" },
             h("li", {}, h("a", { id: "params-json", href: `${base}/params`, download: `${yarn.name}.json` }, "Parameters (JSON)")),
             h("li", {}, h("a", { id: "params-authors", href: `${base}/params?format=authors`, download: "" },
-              "Parameters (authors' file format)"))),
+              "Parameters (authors' file format)")),
+            GEOMETRY_FORMATS.map((f) => h("li", {}, h("a", { class: "geometry-format", "data-format": f, download: "",
+              href: `${base}/geometry?${new URLSearchParams({ length: 1, format: f })}` }, `1 cm of fibers (${f})`)))),
           h("h3", {}, "Fiber geometry of a straight sample"), geometryForm(yarn)),
         yarn.fit_job_id || yarn.source === "fit" ? report : null,
         lineage)));
 
   if (yarn.fit_job_id || yarn.source === "fit") {
     api(`${base}/report`, { signal: ctx.signal }).then(({ data }) => {
-      report.append(...reportSummary(data));
+      report.append(reportFigures(data), ...reportSummary(data));
       if (yarn.fit_job_id) report.append(h("p", {}, "From fit job ", jobLink(yarn.fit_job_id), " (visible to its owner's key)."));
     }, (e) => { if (e.name !== "AbortError") report.append(inlineError(e)); });
   }
@@ -451,20 +328,6 @@ async function yarnView(ctx, id) {
 
 // ---------------------------------------------------------------- API key
 
-function keyPanel(onChange) {
-  const input = h("input", { id: "api-key", type: "password", autocomplete: "off", spellcheck: "false",
-    value: getKey(), placeholder: "yf_…" });
-  const status = h("span", { class: "hint", "aria-live": "polite" });
-  const show = () => { status.textContent = getKey() ? "A key is set for this browser tab." : "No key set."; };
-  show();
-  return h("form", { class: "key", onsubmit: (e) => { e.preventDefault(); setKey(input.value.trim()); show(); onChange?.(); } },
-    h("label", { for: "api-key" }, "API key (kept in this tab only)", input),
-    h("button", { type: "submit" }, "Use key"),
-    h("button", { type: "button", onclick: () => { input.value = ""; setKey(""); show(); onChange?.(); } }, "Forget"),
-    status,
-    h("p", { class: "hint" }, "Create one with ", h("code", {}, "yarnfit apikey create NAME"), "."));
-}
-
 // ---------------------------------------------------------------- jobs
 
 const running = (job) => job.state === "queued" || job.state === "running";
@@ -474,6 +337,15 @@ function progressOf(job) {
   return h("span", { class: "progress" },
     h("progress", { max: "100", value: job.state === "succeeded" ? 100 : pct, "aria-label": `progress ${pct} %` }),
     ` ${job.state === "succeeded" ? 100 : pct} %`);
+}
+
+// Time left, from the time spent so far and the progress it bought (a running job only).
+function etaOf(job) {
+  if (job.state !== "running" || !job.started_at || !(job.progress > 0)) return "—";
+  const started = Date.parse(/(Z|[+-]\d\d:?\d\d)$/i.test(job.started_at) ? job.started_at : job.started_at + "Z");
+  const spent = Math.max(0, (Date.now() - started) / 1000);
+  const left = Math.ceil(spent * (1 - job.progress) / job.progress);
+  return left < 90 ? `≈ ${left} s` : `≈ ${Math.ceil(left / 60)} min`;
 }
 
 function jobName(job) {
@@ -494,6 +366,7 @@ function jobPanel(job) {
       h("dt", {}, "State"), h("dd", {}, badge(job.state)),
       h("dt", {}, "Stage"), h("dd", {}, job.stage || "—"),
       h("dt", {}, "Progress"), h("dd", {}, progressOf(job)),
+      h("dt", {}, "Time left"), h("dd", { class: "eta" }, etaOf(job)),
       h("dt", {}, "Attempts"), h("dd", {}, `${job.attempts} of ${job.max_attempts}`),
       h("dt", {}, "Uploads"), h("dd", {}, (job.uploads || []).map((u) => `${u.role}: ${u.name} (${u.size.toLocaleString()} B)`).join("; ") || "—"),
       h("dt", {}, "Timings"), h("dd", {}, timings)),
@@ -516,10 +389,6 @@ async function followJob(ctx, id, slot) {
   }
 }
 
-const sleep = (ms, signal) => new Promise((resolve) => {
-  const t = setTimeout(resolve, ms);
-  signal.addEventListener("abort", () => { clearTimeout(t); resolve(); }, { once: true });
-});
 
 async function jobView(ctx, id) {
   const slot = h("div", {});
@@ -533,7 +402,8 @@ async function jobsView(ctx, query) {
   const offset = Math.max(0, Number(query.get("offset")) || 0);
   const slot = h("div", {});
   const status = h("p", { class: "hint", id: "jobs-status" });
-  view().replaceChildren(h("h1", {}, "Fit jobs"), keyPanel(() => route()), status, slot);
+  view().replaceChildren(h("h1", {}, "Fit jobs"), keyPanel(() => route()),
+    h("p", {}, h("a", { href: "#/upload" }, "Upload measured fibers"), " to start a fit."), status, slot);
   if (!getKey()) { slot.append(h("p", {}, "Fit jobs belong to an API key: enter yours to list them.")); return; }
   while (!ctx.signal.aborted) {
     let page;
@@ -544,14 +414,15 @@ async function jobsView(ctx, query) {
       return;
     }
     const table = h("table", { class: "jobs" }, h("caption", {}, `Fit jobs of this key (${page.total})`),
-      h("thead", {}, h("tr", {}, ["Job", "Name", "State", "Stage", "Progress", "Attempts", "Created", "Result"]
+      h("thead", {}, h("tr", {}, ["Job", "Name", "State", "Stage", "Progress", "Time left", "Attempts", "Created", "Result"]
         .map((t) => h("th", { scope: "col", class: t === "Attempts" ? "num" : null }, t)))),
       h("tbody", {}, page.items.length ? page.items.map((j) => h("tr", { "data-id": j.id, "data-state": j.state },
         h("td", {}, jobLink(j.id)), h("td", {}, jobName(j)), h("td", {}, badge(j.state)),
-        h("td", {}, j.stage || "—"), h("td", {}, progressOf(j)), h("td", { class: "num" }, j.attempts),
+        h("td", {}, j.stage || "—"), h("td", {}, progressOf(j)), h("td", { class: "eta" }, etaOf(j)),
+        h("td", { class: "num" }, j.attempts),
         h("td", {}, when(j.created_at)),
         h("td", {}, j.yarn_id ? yarnLink(j.yarn_id, "fitted yarn") : j.reason ? h("span", { class: "reason" }, j.reason) : "—")))
-        : h("tr", {}, h("td", { colspan: 8, class: "empty" }, "No fit jobs yet: ", h("a", { href: "#/upload" }, "upload fibers"), "."))));
+        : h("tr", {}, h("td", { colspan: 9, class: "empty" }, "No fit jobs yet: ", h("a", { href: "#/upload" }, "upload fibers"), "."))));
     const turn = (to) => () => { location.hash = `#/jobs?offset=${Math.max(0, to)}`; };
     const pager = h("div", { class: "pager" },
       h("button", { type: "button", disabled: offset === 0, onclick: turn(offset - PAGE_SIZE) }, "← Newer"),
@@ -661,6 +532,7 @@ function route() {
   else if (parts[0] === "jobs" && parts[1]) { section = "jobs"; shown = jobView(ctx, parts[1]); }
   else if (parts[0] === "jobs") { section = "jobs"; shown = jobsView(ctx, query); }
   else if (parts[0] === "upload") { section = "upload"; shown = uploadView(ctx); }
+  else if (parts[0] === "compare") { section = "compare"; shown = compareView(ctx, query); }
   else shown = libraryView(ctx, query);
   Promise.resolve(shown).catch((e) => { if (e.name !== "AbortError") showError(e); });
   for (const a of document.querySelectorAll("[data-nav]")) {

@@ -1,5 +1,6 @@
-"""The web dashboard: a static single page (``api/dashboard_static``) that browses the
-yarn library, follows fit jobs and uploads new fits through the API itself.
+"""The web dashboard: a static single page (``api/dashboard_static``) that shows the yarn
+library as pictures, draws and edits yarns in 3D, compares them, follows fit jobs and
+uploads new fits, all through the public API.
 
 ``GET /dashboard`` answers the page, ``GET /dashboard/static/{name}`` its script and
 style sheet (a fixed list of files, so no request names a path on disk), and
@@ -24,7 +25,15 @@ router = APIRouter(include_in_schema=False)
 STATIC_FILES = {
     "index.html": "text/html; charset=utf-8",
     "app.js": "text/javascript; charset=utf-8",
+    "common.js": "text/javascript; charset=utf-8",
+    "params.js": "text/javascript; charset=utf-8",
+    "visual.js": "text/javascript; charset=utf-8",
+    "view3d.js": "text/javascript; charset=utf-8",
+    "plots.js": "text/javascript; charset=utf-8",
     "style.css": "text/css; charset=utf-8",
+    # three.js, copied from npm by ``./run.sh setup`` (not in the repository)
+    "three.module.min.js": "text/javascript; charset=utf-8",
+    "OrbitControls.js": "text/javascript; charset=utf-8",
 }
 
 # The page talks only to this origin; nothing is inlined, so no script or style can be injected.
@@ -37,7 +46,11 @@ def _read(name: str) -> bytes:
 
 
 def _file(request: Request, name: str) -> Response:
-    body = _read(name)
+    try:
+        body = _read(name)
+    except FileNotFoundError:
+        raise ApiError(404, "not_found", f"dashboard file {name!r} is missing; ./run.sh setup "
+                       "copies three.js into api/dashboard_static", "name") from None
     etag = '"' + hashlib.sha256(body).hexdigest()[:24] + '"'
     headers = {"ETag": etag, "Cache-Control": "no-cache", "X-Content-Type-Options": "nosniff"}
     if name == "index.html":

@@ -1,0 +1,103 @@
+// Small SVG figures: line plots (p(R), migration, radial profiles), the classification
+// scatter (Fig. 8) and the stacked cross-section as a 2D histogram (Fig. 7).
+// Colours come from attributes (the page's policy allows no inline style).
+
+const NS = "http://www.w3.org/2000/svg";
+const W = 360;
+const H = 220;
+const M = { l: 46, r: 10, t: 24, b: 36 };
+export const SERIES_COLORS = ["#2f5d8a", "#d1495b", "#5b8c3a", "#8a5a9e"];
+
+function el(tag, attrs = {}, text) {
+  const e = document.createElementNS(NS, tag);
+  for (const [k, v] of Object.entries(attrs)) e.setAttribute(k, String(v));
+  if (text !== undefined) e.textContent = text;
+  return e;
+}
+
+const extent = (arrays, lo0) => {
+  let lo = lo0 ?? Infinity, hi = -Infinity;
+  for (const a of arrays) for (const v of a) { if (v < lo) lo = v; if (v > hi) hi = v; }
+  if (!(hi > lo)) hi = lo + 1;
+  return [lo, hi];
+};
+
+function frame(title, xlabel, ylabel, [x0, x1], [y0, y1]) {
+  const svg = el("svg", { viewBox: `0 0 ${W} ${H}`, class: "plot", role: "img" });
+  svg.append(el("title", {}, title));
+  const sx = (x) => M.l + ((x - x0) / (x1 - x0)) * (W - M.l - M.r);
+  const sy = (y) => H - M.b - ((y - y0) / (y1 - y0)) * (H - M.t - M.b);
+  svg.append(el("rect", { x: M.l, y: M.t, width: W - M.l - M.r, height: H - M.t - M.b, fill: "#fff", stroke: "#bbb" }));
+  for (const [v, isX] of [[x0, 1], [x1, 1], [y0, 0], [y1, 0]]) {
+    const t = Number(v.toPrecision(3));
+    svg.append(isX
+      ? el("text", { x: sx(v), y: H - M.b + 14, "text-anchor": "middle", class: "tick" }, t)
+      : el("text", { x: M.l - 4, y: sy(v) + 4, "text-anchor": "end", class: "tick" }, t));
+  }
+  svg.append(el("text", { x: (M.l + W - M.r) / 2, y: H - 6, "text-anchor": "middle", class: "axis" }, xlabel));
+  svg.append(el("text", { x: 12, y: (M.t + H - M.b) / 2, "text-anchor": "middle", class: "axis",
+    transform: `rotate(-90 12 ${(M.t + H - M.b) / 2})` }, ylabel));
+  svg.append(el("text", { x: M.l, y: 16, class: "ptitle" }, title));
+  return { svg, sx, sy };
+}
+
+function legend(svg, names) {
+  names.forEach((name, i) => {
+    const y = M.t + 12 + 14 * i;
+    svg.append(el("line", { x1: W - M.r - 110, x2: W - M.r - 94, y1: y - 4, y2: y - 4,
+      stroke: SERIES_COLORS[i % SERIES_COLORS.length], "stroke-width": 2 }));
+    svg.append(el("text", { x: W - M.r - 90, y, class: "legend" }, name));
+  });
+}
+
+// series: [{ x: [...], y: [...], name, dashed? }]
+export function linePlot({ title, xlabel, ylabel, series, yFromZero = true }) {
+  const { svg, sx, sy } = frame(title, xlabel, ylabel, extent(series.map((s) => s.x)),
+    extent(series.map((s) => s.y), yFromZero ? 0 : undefined));
+  series.forEach((s, i) => {
+    const d = s.x.map((x, k) => `${k ? "L" : "M"}${sx(x).toFixed(1)},${sy(s.y[k]).toFixed(1)}`).join("");
+    svg.append(el("path", { d, fill: "none", stroke: SERIES_COLORS[i % SERIES_COLORS.length], "stroke-width": 2,
+      "stroke-dasharray": s.dashed ? "5 3" : "none", class: "series", "data-name": s.name }));
+  });
+  if (series.length > 1) legend(svg, series.map((s) => s.name));
+  return svg;
+}
+
+// groups: [{ x: [...], y: [...], name }] drawn as dots
+export function scatterPlot({ title, xlabel, ylabel, groups }) {
+  const { svg, sx, sy } = frame(title, xlabel, ylabel, extent(groups.map((g) => g.x), 0),
+    extent(groups.map((g) => g.y), 0));
+  groups.forEach((g, i) => {
+    const color = SERIES_COLORS[i % SERIES_COLORS.length];
+    const dots = el("g", { fill: color, class: "series", "data-name": g.name });
+    g.x.forEach((x, k) => dots.append(el("circle", { cx: sx(x).toFixed(1), cy: sy(g.y[k]).toFixed(1), r: 1.6 })));
+    svg.append(dots);
+  });
+  legend(svg, groups.map((g) => `${g.name} (${g.x.length})`));
+  return svg;
+}
+
+// points: [[X, Y], ...] in units of the ellipse's axes; a bins x bins histogram on [-lim, lim]^2
+export function densityMap({ title, points, bins = 36, lim = 1.6 }) {
+  const counts = new Float64Array(bins * bins);
+  for (const [x, y] of points) {
+    const i = Math.floor(((x + lim) / (2 * lim)) * bins), j = Math.floor(((y + lim) / (2 * lim)) * bins);
+    if (i >= 0 && i < bins && j >= 0 && j < bins) counts[j * bins + i]++;
+  }
+  const top = Math.max(1, ...counts);
+  const { svg, sx, sy } = frame(title, "X / e_X", "Y / e_Y", [-lim, lim], [-lim, lim]);
+  const cells = el("g", { class: "series", "data-name": "density" });
+  const step = (2 * lim) / bins;
+  for (let j = 0; j < bins; j++) for (let i = 0; i < bins; i++) {
+    const c = counts[j * bins + i];
+    if (!c) continue;
+    const x = -lim + i * step, y = -lim + (j + 1) * step;
+    const shade = Math.round(235 - 215 * Math.sqrt(c / top));
+    cells.append(el("rect", { x: sx(x).toFixed(1), y: sy(y).toFixed(1), width: (sx(x + step) - sx(x) + 0.3).toFixed(1),
+      height: (sy(y - step) - sy(y) + 0.3).toFixed(1), fill: `rgb(${shade},${shade},${Math.min(255, shade + 20)})` }));
+  }
+  svg.append(cells);
+  const rx = sx(1) - sx(0), ry = sy(0) - sy(1);
+  svg.append(el("ellipse", { cx: sx(0), cy: sy(0), rx, ry, fill: "none", stroke: "#d1495b", "stroke-dasharray": "4 3" }));
+  return svg;
+}
