@@ -85,7 +85,7 @@ function legend3d() {
     const r = document.createElementNS("http://www.w3.org/2000/svg", "rect");
     for (const [k, v] of Object.entries({ width: 14, height: 14, rx: 3, fill: CLASS_COLORS[i] })) r.setAttribute(k, v);
     swatch.append(r);
-    return h("li", {}, swatch, ` ${name}s`);
+    return h("li", {}, swatch, h("span", {}, `${name}s`));
   }));
 }
 

@@ -87,7 +87,7 @@ def _fibers(params: YarnParams, length: float, budget: int, seed: int) -> Fibers
     n = int(plan.counts[regular_ids[0]]) if len(regular_ids) else 0
     keep_regular = regular_ids[::_every(len(regular_ids) * n, int(REGULAR_SHARE * budget))]
     hair_budget = budget - len(keep_regular) * n
-    keep_hair = hair_ids[::_every(int(plan.counts[hair_ids].sum()), hair_budget)] if len(hair_ids) else hair_ids
+    keep_hair = hair_ids[::_every(int(plan.counts[hair_ids].sum()), hair_budget)]
     points, classes, offsets = [], [], [0]
     for c in np.sort(np.concatenate([keep_regular, keep_hair])):
         lo, hi = int(plan.offsets[c]), int(plan.offsets[c + 1])
@@ -132,6 +132,6 @@ def sketch(body: SketchIn) -> SketchOut:
 
 
 @router.post("/sketch", response_model=SketchOut,
-             summary="A short piece of fibers, p(R) (Eq. 1) and the migration curve (Eq. 3) of a parameter set")
+             summary="A piece of fibers, p(R) (Eq. 1) and the migration curve (Eq. 3) of parameters")
 def post_sketch(body: SketchIn) -> SketchOut:
     return sketch(body)

@@ -3,6 +3,7 @@ the tests that fit, a worker) and one headless Chromium per test process, a fres
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterator
 
 import pytest
@@ -40,13 +41,26 @@ def browser(live):
         browser.close()
 
 
+# What Chromium logs for a response the test asked the service to refuse (4xx).
+REFUSED = re.compile(r"^Failed to load resource: the server responded with a status of 4\d\d")
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "refusals: the test provokes 4xx answers (Chromium logs each one)")
+
+
 @pytest.fixture
-def page(browser, live):
+def page(browser, live, request):
+    """A fresh page; at the end, no uncaught script error and no console error (a test marked
+    ``refusals`` may see Chromium's line for each 4xx it asked for)."""
     context = browser.new_context(base_url=live.url, viewport={"width": 1280, "height": 900})
     context.set_default_timeout(15_000)
     page = context.new_page()
     errors: list[str] = []
+    allowed = request.node.get_closest_marker("refusals") is not None
     page.on("pageerror", lambda exc: errors.append(str(exc)))
+    page.on("console", lambda msg: msg.type == "error" and not (allowed and REFUSED.match(msg.text))
+            and errors.append(f"console: {msg.text}"))
     yield page
     context.close()
-    assert not errors, f"uncaught script errors in the page: {errors}"
+    assert not errors, f"script or console errors in the page: {errors}"
