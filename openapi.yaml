@@ -1026,6 +1026,67 @@ paths:
                 $ref: '#/components/schemas/PreviewPending'
         '304':
           description: Not modified (If-None-Match matched the ETag)
+  /sketch:
+    post:
+      tags:
+      - sketch
+      summary: A piece of fibers, p(R) (Eq. 1) and the migration curve (Eq. 3) of parameters
+      operationId: post_sketch_sketch_post
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/SketchIn'
+        required: true
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/SketchOut'
+        '400':
+          description: Bad Request
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '401':
+          description: Unauthorized
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '403':
+          description: Forbidden
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '404':
+          description: Not Found
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '413':
+          description: Request Entity Too Large
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '422':
+          description: Unprocessable Entity
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+        '429':
+          description: Too Many Requests
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
   /health:
     get:
       tags:
@@ -1124,6 +1185,23 @@ components:
       - ok
       - detail
       title: CheckOut
+    Curve:
+      properties:
+        x:
+          items:
+            type: number
+          type: array
+          title: X
+        y:
+          items:
+            type: number
+          type: array
+          title: Y
+      type: object
+      required:
+      - x
+      - y
+      title: Curve
     ErrorBody:
       properties:
         error:
@@ -1150,6 +1228,39 @@ components:
       - code
       - message
       title: ErrorDetail
+    Fibers:
+      properties:
+        positions:
+          items:
+            type: integer
+          type: array
+          title: Positions
+          description: x, y, z of every vertex, micrometres
+        offsets:
+          items:
+            type: integer
+          type: array
+          title: Offsets
+          description: first vertex of every curve, then the vertex count
+        classes:
+          items:
+            type: integer
+          type: array
+          title: Classes
+          description: 'per vertex: 0 regular fiber, 1 loop, 2 hair'
+        shown:
+          additionalProperties:
+            type: integer
+          type: object
+          title: Shown
+          description: curves shown of each kind, and of the yarn's in the piece
+      type: object
+      required:
+      - positions
+      - offsets
+      - classes
+      - shown
+      title: Fibers
     Health:
       properties:
         status:
@@ -1325,6 +1436,51 @@ components:
       - retry_after
       title: PreviewPending
       description: 'The preview is not rendered yet: ask again after ``retry_after`` seconds.'
+    SketchIn:
+      properties:
+        params:
+          $ref: '#/components/schemas/YarnParams'
+        length:
+          type: number
+          maximum: 2.0
+          exclusiveMinimum: 0.0
+          title: Length
+          description: length of the piece, cm
+          default: 0.5
+        max_vertices:
+          type: integer
+          maximum: 100000.0
+          minimum: 1000.0
+          title: Max Vertices
+          description: vertex budget
+          default: 30000
+        seed:
+          type: integer
+          maximum: 4294967295.0
+          minimum: 0.0
+          title: Seed
+          default: 1
+      additionalProperties: false
+      type: object
+      required:
+      - params
+      title: SketchIn
+    SketchOut:
+      properties:
+        fibers:
+          $ref: '#/components/schemas/Fibers'
+        density:
+          $ref: '#/components/schemas/Curve'
+          description: p(R) of Eq. 1 on R = 0 .. 1 (R / R_ply)
+        migration:
+          $ref: '#/components/schemas/Curve'
+          description: R(theta) / R_i of Eq. 3 over two fiber turns (theta in turns)
+      type: object
+      required:
+      - fibers
+      - density
+      - migration
+      title: SketchOut
     UploadOut:
       properties:
         role:
