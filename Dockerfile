@@ -1,4 +1,10 @@
 # One image for the api, the worker and the one-shot migrate service of docker-compose.yml.
+# three.js for the dashboard, from npm at the version run.sh pins
+FROM node:20-slim AS three
+WORKDIR /app
+COPY run.sh ./
+RUN mkdir -p api/dashboard_static && bash run.sh vendor
+
 FROM python:3.11-slim
 
 ENV PYTHONDONTWRITEBYTECODE=1 PYTHONUNBUFFERED=1 PIP_NO_CACHE_DIR=1 \
@@ -9,6 +15,7 @@ COPY pyproject.toml README.md alembic.ini ./
 COPY core ./core
 COPY store ./store
 COPY api ./api
+COPY --from=three /app/api/dashboard_static/ ./api/dashboard_static/
 COPY worker ./worker
 COPY migrations ./migrations
 # editable, so that store.migrate finds alembic.ini and migrations/ next to the packages

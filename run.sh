@@ -3,6 +3,7 @@
 #   ./run.sh serve [--host H] [--port P]   set up .venv and start the service (embedded default)
 #   ./run.sh test [pytest args]            set up .venv, start PostgreSQL/Redis if down, run all checks
 #   ./run.sh setup                         only create .venv/ and install everything
+#   ./run.sh vendor                        only copy three.js from npm into the dashboard
 set -euo pipefail
 cd "$(dirname "$0")"
 VENV=.venv
@@ -84,6 +85,7 @@ cmd="${1:-test}"
 shift || true
 case "$cmd" in
     setup) setup ;;
+    vendor) vendor_three ;;
     serve) setup; exec "$VENV/bin/yarnfit" serve "$@" ;;
     test)
         setup
@@ -91,5 +93,5 @@ case "$cmd" in
         "$VENV/bin/ruff" check .
         exec "$VENV/bin/python" -m pytest -n 2 "$@"
         ;;
-    *) echo "usage: ./run.sh setup | serve [--host H] [--port P] | test [pytest args]" >&2; exit 2 ;;
+    *) echo "usage: ./run.sh setup | vendor | serve [--host H] [--port P] | test [pytest args]" >&2; exit 2 ;;
 esac

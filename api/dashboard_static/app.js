@@ -146,10 +146,11 @@ async function libraryView(ctx, query) {
   }
 
   load();
-  api("/yarns?limit=200", { signal: ctx.signal }).then(({ data }) => {
+  // the materials to suggest, asked for when the field is first used (not on every visit)
+  materialIn.addEventListener("focus", () => api("/yarns?limit=200", { signal: ctx.signal }).then(({ data }) => {
     const seen = [...new Set(data.items.map((y) => y.material).filter(Boolean))].sort();
     materials.replaceChildren(...seen.map((m) => h("option", { value: m })));
-  }, () => {});
+  }, () => {}), { once: true });
 }
 
 // ---------------------------------------------------------------- yarn view

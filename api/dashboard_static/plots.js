@@ -5,7 +5,7 @@
 const NS = "http://www.w3.org/2000/svg";
 const W = 360;
 const H = 220;
-const M = { l: 46, r: 10, t: 24, b: 36 };
+const M = { l: 46, r: 10, t: 36, b: 36 };
 export const SERIES_COLORS = ["#2f5d8a", "#d1495b", "#5b8c3a", "#8a5a9e"];
 
 function el(tag, attrs = {}, text) {
@@ -37,16 +37,18 @@ function frame(title, xlabel, ylabel, [x0, x1], [y0, y1]) {
   svg.append(el("text", { x: (M.l + W - M.r) / 2, y: H - 6, "text-anchor": "middle", class: "axis" }, xlabel));
   svg.append(el("text", { x: 12, y: (M.t + H - M.b) / 2, "text-anchor": "middle", class: "axis",
     transform: `rotate(-90 12 ${(M.t + H - M.b) / 2})` }, ylabel));
-  svg.append(el("text", { x: M.l, y: 16, class: "ptitle" }, title));
+  svg.append(el("text", { x: M.l, y: 14, class: "ptitle" }, title));
   return { svg, sx, sy };
 }
 
+// One line of keys between the title and the plot.
 function legend(svg, names) {
+  let x = M.l;
   names.forEach((name, i) => {
-    const y = M.t + 12 + 14 * i;
-    svg.append(el("line", { x1: W - M.r - 110, x2: W - M.r - 94, y1: y - 4, y2: y - 4,
+    svg.append(el("line", { x1: x, x2: x + 16, y1: M.t - 10, y2: M.t - 10,
       stroke: SERIES_COLORS[i % SERIES_COLORS.length], "stroke-width": 2 }));
-    svg.append(el("text", { x: W - M.r - 90, y, class: "legend" }, name));
+    svg.append(el("text", { x: x + 20, y: M.t - 6, class: "legend" }, name));
+    x += 34 + 6.2 * name.length;
   });
 }
 

@@ -5,13 +5,11 @@
 import * as THREE from "./three.module.min.js";
 import { OrbitControls } from "./OrbitControls.js";
 
-// Colours of the vertex classes of /sketch: 0 regular fiber, 1 loop, 2 hair.
-export const CLASS_COLORS = ["#5b6f8f", "#e08a1e", "#c2185b"];
-export const CLASS_NAMES = ["regular fiber", "loop", "hair"];
 const UNITS_PER_CM = 1e4; // /sketch coordinates are micrometres
 const TURN = Math.PI / 24;
 
-export function createYarnView(host, label) {
+// ``colors``: the colour of each vertex class of /sketch (0 regular fiber, 1 loop, 2 hair).
+export function createYarnView(host, label, colors) {
   const canvas = document.createElement("canvas");
   canvas.tabIndex = 0;
   canvas.setAttribute("role", "img");
@@ -24,7 +22,7 @@ export function createYarnView(host, label) {
   const camera = new THREE.PerspectiveCamera(35, 2, 0.01, 1e6);
   const controls = new OrbitControls(camera, canvas);
   controls.enableDamping = false;
-  const palette = CLASS_COLORS.map((c) => new THREE.Color(c));
+  const palette = colors.map((c) => new THREE.Color(c));
   let lines = null;
   let framed = false;
 

@@ -6,7 +6,6 @@
 import { api, badge, failureOf, fmt, getKey, h, inlineError, keyPanel, sleep, yarnLink } from "./common.js";
 import { PARAM_GROUPS, symbol } from "./params.js";
 import { densityMap, linePlot, scatterPlot } from "./plots.js";
-import { CLASS_COLORS, CLASS_NAMES, createYarnView } from "./view3d.js";
 
 // The library's thumbnails: small and quick, so that a render queue of anonymous visitors
 // stays short; rendered once by a worker and then served from the preview cache.
@@ -65,17 +64,27 @@ const COMPARE_SKETCH = { length: 0.5, max_vertices: 15000 };
 const sketchOf = (params, signal, opts = SKETCH) =>
   api("/sketch", { method: "POST", json: { params, ...opts }, signal }).then((r) => r.data);
 
-// A 3D view in a new host element, disposed of when the page's view goes away.
+// Colours of the vertex classes of /sketch: 0 regular fiber, 1 loop, 2 hair.
+const CLASS_COLORS = ["#5b6f8f", "#e08a1e", "#c2185b"];
+const CLASS_NAMES = ["regular fiber", "loop", "hair"];
+
+// A 3D view in a new host element, disposed of when the page's view goes away; three.js
+// is loaded by the first page that shows one (the library does not need it).
 function viewer(signal, label, id) {
   const host = h("div", { class: "view3d", id });
-  try {
-    const v = createYarnView(host, label);
+  const ready = import("./view3d.js").then(({ createYarnView }) => {
+    const v = createYarnView(host, label, CLASS_COLORS);
     signal.addEventListener("abort", () => v.dispose(), { once: true });
-    return { host, show: (s) => { v.show(s.fibers); host.dataset.drawn = String(s.fibers.offsets.length - 1); } };
-  } catch (e) {
-    host.replaceChildren(h("p", { class: "hint" }, `No 3D view in this browser (${e.message}).`));
-    return { host, show: () => {} };
-  }
+    return v;
+  });
+  ready.catch((e) => host.replaceChildren(h("p", { class: "hint" }, `No 3D view in this browser (${e.message}).`)));
+  return {
+    host,
+    show: (s) => ready.then((v) => {
+      v.show(s.fibers);
+      host.dataset.drawn = String(s.fibers.offsets.length - 1);
+    }, () => {}),
+  };
 }
 
 function legend3d() {

@@ -1,67 +1,129 @@
-"""Picture of the dashboard for the README: the library and a yarn page, side by side.
+"""Pictures of the dashboard's pages for docs/dashboard.md, taken from the real service.
 
-    .venv/bin/python tests/dashboard/screenshot.py docs/dashboard.png
+    .venv/bin/python tests/dashboard/screenshot.py [docs]
 
-Runs the real service (API and worker) in a temporary home with one derived yarn, so the
-library shows a parent link, and photographs it with headless Chromium.
+Runs the API and a worker in a temporary home, derives one yarn from cotton1 and fits a
+damaged reference yarn (tests/data, through core.fit.degrade), then photographs with
+headless Chromium: the library (thumbnails rendered), a yarn page (3D views, plots), its
+editor after two edits, the comparison of three yarns, the fit jobs while the fit runs, and
+the fitted yarn's report figures. Writes docs/dashboard-*.png and docs/dashboard.png (the library
+and a yarn page side by side).
 """
 
 from __future__ import annotations
 
+import gzip
 import io
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import httpx
-from liveserver import LiveService, launch_chromium
+from liveserver import ROOT, LiveService, launch_chromium
 from PIL import Image
 
 GAP = 16
 BACKDROP = (200, 196, 188)
-NAMES_SHOWN = "() => ![...document.querySelectorAll('td.parent a')].some(a => a.textContent.includes('…'))"
+RENDER_TIMEOUT_MS = 300_000
+THUMBS_READY = "() => [...document.querySelectorAll('figure.thumb')].every(f => f.dataset.state === 'ready')"
 
 
-def photograph(live: LiveService) -> list[bytes]:
+def submit_damaged_reference(live: LiveService) -> str:
+    """Upload cotton2 (the authors' generator) damaged like a CT scan; the fit job's id."""
+    from core.fit.degrade import degrade
+    from core.formats import encode_curves, read_curves
+
+    fibers = degrade(read_curves(ROOT / "tests" / "data" / "cotton2_seed1.txt.gz"), seed=1)
+    r = httpx.post(f"{live.url}/fits", headers={"X-API-Key": live.key}, timeout=120,
+                   files={"fibers": ("cotton2-damaged.txt.gz", gzip.compress(encode_curves(fibers, "txt")))},
+                   data={"name": "cotton2 (CT-like)", "material": "cotton", "plies": "2"})
+    r.raise_for_status()
+    return r.json()["id"]
+
+
+def photograph(live: LiveService, job: str) -> dict[str, bytes]:
     from playwright.sync_api import sync_playwright
 
+    shots = {}
     with sync_playwright() as p:
         browser = launch_chromium(p)
-        page = browser.new_page(base_url=live.url, viewport={"width": 1100, "height": 900})
+        page = browser.new_page(base_url=live.url, viewport={"width": 1200, "height": 900})
         page.goto("/dashboard")
-        page.wait_for_selector("table.library tbody tr[data-id]")
-        page.wait_for_function(NAMES_SHOWN)
+        page.evaluate("k => sessionStorage.setItem('yarnfit.apiKey', k)", live.key)
+        page.goto("/dashboard#/jobs")
+        row = f"table.jobs tr[data-id='{job}']"
+        page.wait_for_selector(f"{row}[data-state=running]", timeout=RENDER_TIMEOUT_MS)
+        page.wait_for_function(f"() => document.querySelector(\"{row} progress\").value >= 10",
+                               timeout=RENDER_TIMEOUT_MS)
+        shots["jobs"] = page.screenshot()
+        page.wait_for_selector(f"{row}[data-state=succeeded]", timeout=RENDER_TIMEOUT_MS)
+        fitted = page.get_attribute(f"{row} a:text('fitted yarn')", "href").removeprefix("#/yarns/")
+
+        page.goto("/dashboard")
+        page.wait_for_selector("ul.cards li.card")
+        page.wait_for_function(THUMBS_READY, timeout=RENDER_TIMEOUT_MS)
         page.wait_for_selector("#health[data-status=ok]", timeout=30_000)
-        library = page.screenshot()
-        page.goto("/dashboard#/yarns/preset-cotton1")
-        page.wait_for_selector("ul.children li")
-        yarn = page.screenshot()
+        shots["library"] = page.screenshot(full_page=True)
+
+        page.goto("/dashboard#/yarns/preset-rayon4")
+        page.wait_for_selector("#view-edit[data-drawn]")
+        page.wait_for_selector("#plot-migration")
+        shots["yarn"] = page.screenshot()
+
+        page.fill("#e-hair_density-n", str(2 * float(page.input_value("#e-hair_density-n"))))
+        page.fill("#e-ellipse_y", str(0.6 * float(page.input_value("#e-ellipse_y"))))
+        page.wait_for_selector("#plot-density path.series[data-name=edited]")
+        time.sleep(1.0)
+        shots["edit"] = page.locator("section.visual").screenshot()
+
+        page.goto("/dashboard#/compare?ids=preset-cotton1,preset-silk2,preset-rayon4")
+        for i in range(3):
+            page.wait_for_selector(f"#view-compare-{i}[data-drawn]")
+        page.wait_for_function(THUMBS_READY, timeout=RENDER_TIMEOUT_MS)
+        shots["compare"] = page.screenshot(full_page=True)
+
+        page.goto(f"/dashboard#/yarns/{fitted}")
+        page.wait_for_selector("#fig-profile")
+        shots["report"] = page.locator("section[aria-labelledby=h-report]").screenshot()
         browser.close()
-    return [library, yarn]
+    return shots
+
+
+def side_by_side(shots: list[bytes]) -> Image.Image:
+    images = [Image.open(io.BytesIO(b)).convert("RGB") for b in shots]
+    size = (sum(i.width for i in images) + GAP * (len(images) - 1), max(i.height for i in images))
+    canvas = Image.new("RGB", size, BACKDROP)
+    x = 0
+    for image in images:
+        canvas.paste(image, (x, 0))
+        x += image.width + GAP
+    return canvas
 
 
 def main(out: Path) -> None:
+    out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as home:
         live = LiveService(Path(home))
         try:
             live.start_worker()
             live.start_api()
+            live.wait_worker_ready()
             httpx.post(f"{live.url}/yarns/preset-cotton1/derive", headers={"X-API-Key": live.key},
                        json={"name": "cotton1 twist x10", "scale": {"fiber_pitch": 0.1}}).raise_for_status()
-            live.wait_worker_ready()
-            shots = [Image.open(io.BytesIO(b)).convert("RGB") for b in photograph(live)]
+            shots = photograph(live, submit_damaged_reference(live))
         finally:
             live.stop()
-    size = (sum(s.width for s in shots) + GAP * (len(shots) - 1), max(s.height for s in shots))
-    canvas = Image.new("RGB", size, BACKDROP)
-    x = 0
-    for shot in shots:
-        canvas.paste(shot, (x, 0))
-        x += shot.width + GAP
-    out.parent.mkdir(parents=True, exist_ok=True)
-    canvas.save(out, optimize=True)
-    print(f"wrote {out} ({canvas.width}x{canvas.height})")
+    for name, png in shots.items():
+        image = Image.open(io.BytesIO(png)).convert("RGB")
+        image.save(out / f"dashboard-{name}.png", optimize=True)
+        print(f"wrote {out / f'dashboard-{name}.png'} ({image.width}x{image.height})")
+    library = Image.open(io.BytesIO(shots["library"]))
+    first = io.BytesIO()
+    library.crop((0, 0, library.width, min(library.height, 900))).save(first, "PNG")
+    side_by_side([first.getvalue(), shots["yarn"]]).save(out / "dashboard.png", optimize=True)
+    print(f"wrote {out / 'dashboard.png'}")
 
 
 if __name__ == "__main__":
-    main(Path(sys.argv[1] if len(sys.argv) > 1 else "docs/dashboard.png"))
+    main(Path(sys.argv[1] if len(sys.argv) > 1 else "docs"))
