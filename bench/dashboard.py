@@ -6,7 +6,9 @@ dashboard's browser tests do, ``tests/dashboard/liveserver.py``), adds derived y
 100 in all, and opens the library in headless Chromium N times, each in a fresh browser
 context (nothing cached). It prints, per visit, the time from navigation start until all
 100 cards are in the page (name, material, K x m, a thumbnail placeholder), the time of
-``GET /yarns?limit=100`` alone, the CPU seconds the API process spent, and the load.
+``GET /yarns?limit=100`` alone, the CPU time the API process spent and the page's main
+thread worked (Chromium's TaskDuration), and the load: on a loaded machine the wall time
+is mostly waiting for a core.
 Thumbnails are not waited for: no worker runs, so each stays a placeholder (the render
 queue is the worker's business, measured by ``bench/render.py``).
 """
@@ -58,7 +60,8 @@ def main(repeat: int) -> None:
             fill_library(live)
             api_pid = live.procs[0].pid
             print(f"{YARNS} yarns; load {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
-            print(f"{'visit':>5} {'cards shown ms':>15} {'GET /yarns ms':>14} {'API CPU ms':>11}")
+            print(f"{'visit':>5} {'cards shown ms':>15} {'GET /yarns ms':>14} {'API CPU ms':>11} "
+                  f"{'page CPU ms':>12}")
             shown, listed = [], []
             with sync_playwright() as p:
                 browser = launch_chromium(p)
@@ -68,11 +71,15 @@ def main(repeat: int) -> None:
                     listed.append(1000 * (time.perf_counter() - t0))
                     context = browser.new_context(base_url=live.url, viewport={"width": 1280, "height": 900})
                     page = context.new_page()
+                    cdp = context.new_cdp_session(page)
+                    cdp.send("Performance.enable")
                     cpu0 = cpu_seconds(api_pid)
                     page.goto("/dashboard")
                     shown.append(page.wait_for_function(ALL_CARDS, timeout=60_000).json_value())
                     cpu = 1000 * (cpu_seconds(api_pid) - cpu0)
-                    print(f"{visit + 1:>5} {shown[-1]:>15.0f} {listed[-1]:>14.0f} {cpu:>11.0f}")
+                    metrics = {m["name"]: m["value"] for m in cdp.send("Performance.getMetrics")["metrics"]}
+                    print(f"{visit + 1:>5} {shown[-1]:>15.0f} {listed[-1]:>14.0f} {cpu:>11.0f} "
+                          f"{1000 * metrics['TaskDuration']:>12.0f}")
                     context.close()
                 browser.close()
             print(f"median: cards shown {statistics.median(shown):.0f} ms, "
