@@ -71,8 +71,8 @@ async function libraryView(ctx, query) {
   const sourceIn = h("select", { id: "f-source", name: "source" },
     ["", "preset", "fit", "created", "derived"].map((s) =>
       h("option", { value: s, selected: s === state.source }, s || "any")));
-  const cards = h("ul", { class: "cards library", "aria-label": "Yarns of the library", "aria-live": "polite" });
-  const summary = h("span", { class: "summary" });
+  const cards = h("ul", { class: "cards library", "aria-label": "Yarns of the library" });
+  const summary = h("span", { class: "summary", "aria-live": "polite" });
   const prev = h("button", { type: "button", onclick: () => go(state.offset - LIBRARY_PAGE) }, "← Previous");
   const next = h("button", { type: "button", onclick: () => go(state.offset + LIBRARY_PAGE) }, "Next →");
   const problem = h("div", {});

@@ -12,15 +12,17 @@ import { densityMap, linePlot, scatterPlot } from "./plots.js";
 export const THUMB = { width: 128, height: 64, spp: 4, length: 0.5 };
 export const previewUrl = (id, opts) => `/yarns/${encodeURIComponent(id)}/preview.png?${new URLSearchParams(opts)}`;
 
-// Resolve once the preview at ``url`` is rendered (asking again after each Retry-After);
-// ``pending(state)`` hears every "queued" or "rendering".
+// Resolve once the preview at ``url`` is rendered (asking again after each Retry-After,
+// also when the service asks to slow down); ``pending(state)`` hears every "queued" or
+// "rendering". The session's key, if any, goes with the request.
 export async function rendered(url, signal, pending) {
+  const headers = getKey() ? { "X-API-Key": getKey() } : {};
   for (;;) {
-    const res = await fetch(url, { signal });
-    if (res.status === 202) {
-      const body = await res.json();
-      pending?.(body.state);
-      await sleep(1000 * (Number(res.headers.get("Retry-After")) || body.retry_after || 1), signal);
+    const res = await fetch(url, { signal, headers });
+    if (res.status === 202 || res.status === 429) {
+      const body = await res.json().catch(() => ({}));
+      pending?.(body.state || "queued");
+      await sleep(1000 * (Number(res.headers.get("Retry-After")) || body.retry_after || 2), signal);
       if (signal.aborted) throw new DOMException("view left", "AbortError");
       continue;
     }
