@@ -5,7 +5,7 @@
 Runs the API and a worker in a temporary home, derives one yarn from cotton1 and fits a
 damaged reference yarn (tests/data, through core.fit.degrade), then photographs with
 headless Chromium: the library (thumbnails rendered), a yarn page (3D views, plots), its
-editor after two edits, the comparison of three yarns, the fit jobs while the fit runs, and
+editor after three edits, the comparison of three yarns, the fit jobs while the fit runs, and
 the fitted yarn's report figures. Writes docs/dashboard-*.png and docs/dashboard.png (the library
 and a yarn page side by side).
 """
@@ -72,7 +72,8 @@ def photograph(live: LiveService, job: str) -> dict[str, bytes]:
         shots["yarn"] = page.screenshot()
 
         page.fill("#e-hair_density-n", str(2 * float(page.input_value("#e-hair_density-n"))))
-        page.fill("#e-ellipse_y", str(0.6 * float(page.input_value("#e-ellipse_y"))))
+        page.fill("#e-ellipse_y-n", str(0.6 * float(page.input_value("#e-ellipse_y-n"))))
+        page.fill("#e-density_beta-n", str(2.5 * float(page.input_value("#e-density_beta-n"))))
         page.wait_for_selector("#plot-density path.series[data-name=edited]")
         time.sleep(1.0)
         shots["edit"] = page.locator("section.visual").screenshot()

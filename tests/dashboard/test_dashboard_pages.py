@@ -78,7 +78,6 @@ def image_loaded(page, selector: str) -> list[int]:
                                  "'load', () => ok([i.naturalWidth, i.naturalHeight])))")
 
 
-@pytest.mark.refusals
 def test_root_redirects_to_the_dashboard(live):
     r = httpx.get(live.url + "/", follow_redirects=False)
     assert r.status_code == 307 and r.headers["location"] == "/dashboard"
