@@ -22,10 +22,14 @@ def _scaled(name: str, value: Any, factor: float) -> Any:
         raise ApiError(422, "invalid", f"scale.{name}: the factor must be a finite number",
                        f"scale.{name}")
     if isinstance(value, Normal):
-        return {"mean": value.mean * factor, "std": value.std * abs(factor)}
-    if name in _INT_FIELDS:
-        return round(value * factor)
-    return value * factor
+        scaled = {"mean": value.mean * factor, "std": value.std * abs(factor)}
+        product = max(abs(scaled["mean"]), scaled["std"])
+    else:
+        scaled = product = value * factor
+    if not math.isfinite(product):
+        raise ApiError(422, "invalid", f"scale.{name}: {value} x {factor:g} is beyond any finite "
+                       "number", f"scale.{name}")
+    return round(scaled) if name in _INT_FIELDS else scaled
 
 
 def apply_edits(params: YarnParams, scale: dict[str, float], set_: dict[str, Any]) -> YarnParams:

@@ -9,6 +9,7 @@ from fastapi import FastAPI
 from api.errors import install_error_handlers
 from api.limits import LimitsMiddleware
 from api.routes import dashboard, fits, health, previews, yarns
+from api.sweeper import Sweeper, sweep_orphans
 from store.blobs import BlobStore
 from store.db import make_engine, make_sessionmaker, session_scope
 from store.presets import seed_presets
@@ -30,18 +31,23 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or get_settings()
     engine = make_engine(settings.database_url)
 
+    blobs = BlobStore(settings.blob_dir)
+
     @asynccontextmanager
     async def lifespan(app: FastAPI):
         with session_scope(engine) as session:
             seed_presets(session)
+        sweep_orphans(engine, blobs, settings.orphan_grace_s)
+        sweeper = Sweeper(engine, blobs, settings.orphan_grace_s, settings.orphan_sweep_interval_s).start()
         yield
+        sweeper.stop()
         engine.dispose()
 
     app = FastAPI(title="yarnfit", version="0.1.0", description=DESCRIPTION, lifespan=lifespan)
     app.state.settings = settings
     app.state.engine = engine
     app.state.sessionmaker = make_sessionmaker(engine)
-    app.state.blobs = BlobStore(settings.blob_dir)
+    app.state.blobs = blobs
     install_error_handlers(app)
     app.include_router(fits.router)
     app.include_router(yarns.router)

@@ -16,14 +16,20 @@ _IN = ConfigDict(extra="forbid", allow_inf_nan=False)
 Name = Field(min_length=1, max_length=200)
 
 
-def _no_nul(text: str) -> str:
+def _storable(text: str) -> str:
     if "\x00" in text:
         raise ValueError("must not contain NUL characters")
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError as exc:
+        raise ValueError(f"must be valid Unicode text (a lone surrogate {text[exc.start]!r} at "
+                         f"character {exc.start} has no UTF-8 form)") from None
     return text
 
 
-#: Text a user gives (names, notes): any characters but NUL, which no database stores.
-Text = Annotated[str, AfterValidator(_no_nul)]
+#: Text a user gives (names, notes): any characters but NUL and lone surrogates, which no
+#: database stores.
+Text = Annotated[str, AfterValidator(_storable)]
 
 
 class YarnOut(BaseModel):

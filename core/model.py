@@ -23,7 +23,7 @@ import math
 from pathlib import Path
 from typing import Annotated
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 __all__ = ["Normal", "YarnParams", "Sample", "json_schema", "MAX_PLIES", "MAX_FIBERS_PER_PLY"]
 
@@ -32,6 +32,7 @@ MAX_FIBERS_PER_PLY = 5000
 MAX_RADIUS = 10.0  # cm; a yarn thicker than 20 cm is not a yarn
 MIN_PITCH = 1e-4  # cm per turn; below this the helix is a blur of vertices
 MAX_PITCH = 1e6
+MAX_FLYAWAY_ANGLE = 100.0  # radians; a hair wound more than 16 turns about its ply is not a hair
 
 _STRICT = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
 
@@ -46,6 +47,38 @@ class Normal(BaseModel):
 
     mean: float
     std: float = Field(ge=0.0)
+
+
+#: Flyaway shapes (Sec. 4.3, Eq. 11): the largest magnitude of a mean or a spread, its unit
+#: and why nothing beyond it is physical.
+_FLYAWAY_BOUNDS = {
+    "loop_max_radius": (MAX_RADIUS, "cm", "a loop cannot reach beyond the largest yarn radius"),
+    "hair_min_radius": (MAX_RADIUS, "cm", "a hair cannot leave beyond the largest yarn radius"),
+    "hair_span_radius": (MAX_RADIUS, "cm", "a hair cannot reach beyond the largest yarn radius"),
+    "hair_span_z": (MAX_RADIUS, "cm", "a hair cannot run along the yarn further than the largest "
+                                      "yarn radius"),
+    "hair_span_theta": (MAX_FLYAWAY_ANGLE, "rad", "a hair cannot wind more than 16 turns about "
+                                                  "its ply"),
+}
+
+
+#: Why each scalar parameter has the bounds its field gives (quoted when a value is refused).
+_SCALAR_BOUNDS = {
+    "plies": f"a yarn has 1 to {MAX_PLIES} plies; more make a rope or a cable",
+    "fibers_per_ply": f"a ply has 1 to {MAX_FIBERS_PER_PLY} fibers; more make a tow",
+    "ply_radius": f"a yarn has a radius, and one over {MAX_RADIUS:g} cm makes no yarn",
+    "ply_pitch": f"a twist of less than one turn per {MAX_PITCH:g} cm is none",
+    "ellipse_x": f"a ply has a width, and one over {2 * MAX_RADIUS:g} cm makes no ply",
+    "ellipse_y": f"a ply has a width, and one over {2 * MAX_RADIUS:g} cm makes no ply",
+    "density_epsilon": "the density floor of Eq. 1 is a share of the centre's density, 0 to 1/2",
+    "density_beta": "a fall-off (Eq. 1) is not negative, and one over 100 puts every fiber at the centre",
+    "fiber_pitch": f"a twist of less than one turn per {MAX_PITCH:g} cm is none",
+    "migration_min": "migration radii are relative to the ply radius, 0 to 1 (Eq. 3)",
+    "migration_max": "migration radii are relative to the ply radius, 0 to 1 (Eq. 3)",
+    "migration_frequency": "a cycle count is not negative, and over 1000 per turn is noise (Eq. 3)",
+    "loop_density": "a count per cm is not negative, and over 10^4 loops per cm per ply is a felt",
+    "hair_density": "a count per cm is not negative, and over 10^4 hairs per cm per ply is a felt",
+}
 
 
 class YarnParams(BaseModel):
@@ -103,6 +136,28 @@ class YarnParams(BaseModel):
     hair_span_theta: Normal = Field(
         description="theta_hair_span: angular extent of a hair, radians (Eq. 11)."
     )
+
+    @field_validator(*_SCALAR_BOUNDS, mode="wrap")
+    @classmethod
+    def _say_why(cls, value, handler, info):
+        """A value out of a field's bounds is refused with the physical reason for them."""
+        try:
+            return handler(value)
+        except ValidationError as exc:
+            err = exc.errors()[0]
+            if not err["type"].startswith(("greater_than", "less_than")):
+                raise
+            raise ValueError(f"{err['msg']}: {_SCALAR_BOUNDS[info.field_name]}") from None
+
+    @field_validator(*_FLYAWAY_BOUNDS, mode="after")
+    @classmethod
+    def _check_flyaway_bounds(cls, value: Normal, info) -> Normal:
+        limit, unit, why = _FLYAWAY_BOUNDS[info.field_name]
+        for part in ("mean", "std"):
+            x = getattr(value, part)
+            if abs(x) > limit:
+                raise ValueError(f"{part} = {x:g} {unit} exceeds {limit:g} {unit} in magnitude: {why}")
+        return value
 
     @model_validator(mode="after")
     def _check_consistency(self) -> YarnParams:

@@ -2,6 +2,10 @@
 
 :class:`BlobStore` keeps each blob as a file named by a fresh random key in
 a two-level folder tree; user-supplied names never reach the file system.
+An upload is first *staged* (``stage()``) in a folder of its own, checked there,
+and moved in (``commit()``) only when accepted, or discarded; what a crash
+leaves behind, staged files and blobs no row refers to, :meth:`BlobStore.sweep`
+removes once they are older than a grace period.
 """
 
 from __future__ import annotations
@@ -9,15 +13,18 @@ from __future__ import annotations
 import hashlib
 import os
 import re
+import time
 import uuid
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import BinaryIO
 
-__all__ = ["BlobStore", "BlobTooLarge"]
+__all__ = ["BlobStore", "BlobTooLarge", "Staged"]
 
 _KEY = re.compile(r"^[0-9a-f]{32}$")
 _CHUNK = 1 << 20
+STAGING = "staging"
 
 
 class BlobTooLarge(Exception):
@@ -26,6 +33,15 @@ class BlobTooLarge(Exception):
     def __init__(self, limit: int):
         super().__init__(f"file is larger than the limit of {limit} bytes")
         self.limit = limit
+
+
+@dataclass(frozen=True)
+class Staged:
+    """An upload written to the staging folder, not yet a blob."""
+
+    path: Path
+    size: int
+    sha256: str
 
 
 class BlobStore:
@@ -46,10 +62,16 @@ class BlobStore:
         Returns ``(key, size, sha256 hex)``. Raises :class:`BlobTooLarge` (and keeps
         nothing) once more than ``max_bytes`` arrived; memory stays at one chunk.
         """
-        key = uuid.uuid4().hex
-        dest = self.path(key)
-        dest.parent.mkdir(parents=True, exist_ok=True)
-        tmp = dest.with_suffix(".part")
+        staged = self.stage(stream, max_bytes)
+        return self.commit(staged), staged.size, staged.sha256
+
+    def stage(self, stream: BinaryIO | Iterable[bytes], max_bytes: int | None = None) -> Staged:
+        """Copy ``stream`` into the staging folder, to be checked before :meth:`commit`
+        (or :meth:`discard`). Raises :class:`BlobTooLarge` (keeping nothing) once more than
+        ``max_bytes`` arrived; memory stays at one chunk."""
+        folder = self.root / STAGING
+        folder.mkdir(parents=True, exist_ok=True)
+        tmp = folder / uuid.uuid4().hex
         digest = hashlib.sha256()
         size = 0
         chunks = iter(lambda: stream.read(_CHUNK), b"") if hasattr(stream, "read") else iter(stream)
@@ -61,11 +83,39 @@ class BlobStore:
                         raise BlobTooLarge(max_bytes)
                     digest.update(chunk)
                     out.write(chunk)
-            os.replace(tmp, dest)
         except BaseException:
             tmp.unlink(missing_ok=True)
             raise
-        return key, size, digest.hexdigest()
+        return Staged(tmp, size, digest.hexdigest())
+
+    def commit(self, staged: Staged) -> str:
+        """Move a staged upload in as a new blob; returns its key."""
+        key = uuid.uuid4().hex
+        dest = self.path(key)
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(staged.path, dest)
+        return key
+
+    @staticmethod
+    def discard(staged: Staged) -> None:
+        staged.path.unlink(missing_ok=True)
+
+    def sweep(self, referenced: Callable[[], set[str]], min_age_s: float) -> int:
+        """Remove staged files and blobs that no row refers to (``referenced()`` gives the keys
+        that rows hold), when older than ``min_age_s``; returns how many were removed.
+
+        The keys are read after the files are listed, so a blob committed meanwhile is
+        either young or already referenced."""
+        cutoff = time.time() - min_age_s
+        old = [p for p in self.root.glob("*/*") if _older(p, cutoff)]
+        keep = referenced()
+        removed = 0
+        for p in old:
+            if p.parent.name == STAGING or (_KEY.match(p.name) and p.name not in keep) \
+                    or p.suffix == ".part":
+                p.unlink(missing_ok=True)
+                removed += 1
+        return removed
 
     def open(self, key: str) -> BinaryIO:
         return open(self.path(key), "rb")
@@ -75,3 +125,10 @@ class BlobStore:
 
     def delete(self, key: str) -> None:
         self.path(key).unlink(missing_ok=True)
+
+
+def _older(path: Path, cutoff: float) -> bool:
+    try:
+        return path.is_file() and path.stat().st_mtime <= cutoff
+    except FileNotFoundError:
+        return False

@@ -45,6 +45,16 @@ class Settings(BaseSettings):
     blob_dir: Path | None = Field(default=None, validation_alias=AliasChoices("BLOB_DIR"))
 
     max_upload_bytes: int = Field(default=200 * 1024 * 1024, gt=0)
+    max_unpacked_bytes: int = Field(default=256 * 1024 * 1024, gt=0,
+                                    description="an upload's size after gunzipping")
+    max_upload_curves: int = Field(default=200_000, gt=0, description="curves per uploaded file")
+    max_upload_vertices: int = Field(default=20_000_000, gt=0, description="vertices per uploaded file")
+    min_curve_vertices: int = Field(default=8, ge=2,
+                                    description="the median fiber curve of an upload has at least these")
+    orphan_grace_s: float = Field(default=3600.0, ge=0.0,
+                                  description="age before a staged file or unreferenced blob is swept")
+    orphan_sweep_interval_s: float = Field(default=600.0, gt=0.0,
+                                           description="how often the API sweeps orphaned blobs")
     max_geometry_length: float = Field(default=1000.0, gt=0.0, description="cm (10 m)")
     max_geometry_vertices: int = Field(default=50_000_000, gt=0)
     rate_limit_per_minute: int = Field(default=600, ge=0, description="per key or IP; 0 = off")

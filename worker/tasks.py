@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
-from pathlib import Path
 
 import kombu.exceptions
 import redis.exceptions
@@ -32,11 +31,11 @@ from sqlalchemy.orm import Session
 from core.curves import Curves
 from core.errors import FitError, YarnfitError
 from core.fit import STAGES, FitOptions, MeasuredSample, fit_yarn
-from core.formats import format_for_path, read_curves
 from store.blobs import BlobStore
 from store.db import get_engine
 from store.models import FitJob, Upload
 from store.settings import Settings, get_settings
+from store.uploads import UploadLimits, read_upload
 from worker import ledger
 from worker.celery_app import app
 
@@ -77,14 +76,11 @@ class Outcome:
     owner: str | None = None
 
 
-def _read_curves(path: Path, original_name: str) -> Curves:
-    """Parse one uploaded fiber or ply-centre file in any format the core reads: the format
-    its original name gives, else the one its content shows."""
-    return read_curves(path, format_for_path(original_name))
-
-
-def load_samples(engine: Engine, blobs: BlobStore, job_id: str) -> list[MeasuredSample]:
-    """The job's measured samples: fiber file i pairs with ply-centre file i (if any)."""
+def load_samples(engine: Engine, blobs: BlobStore, job_id: str,
+                 limits: UploadLimits | None = None) -> list[MeasuredSample]:
+    """The job's measured samples: fiber file i pairs with ply-centre file i (if any), read
+    by the reader that checked them at upload (:func:`store.uploads.read_upload`)."""
+    limits = limits or UploadLimits.of(get_settings())
     with Session(engine) as session:
         uploads = session.scalars(
             select(Upload).where(Upload.job_id == job_id).order_by(Upload.role, Upload.position)
@@ -99,15 +95,10 @@ def load_samples(engine: Engine, blobs: BlobStore, job_id: str) -> list[Measured
 
     def read(upload: Upload) -> Curves:
         try:
-            path = blobs.path(upload.blob_key)
-            return _read_curves(path, upload.original_name)
+            return read_upload(blobs.path(upload.blob_key), upload.original_name,
+                               upload.original_name, limits, upload.role)
         except (FileNotFoundError, KeyError) as exc:
             raise FitError(f"uploaded file {upload.original_name!r} is no longer stored") from exc
-        except YarnfitError as exc:
-            message = str(exc).replace(str(path), upload.original_name)
-            if upload.original_name not in message:
-                message = f"{upload.original_name}: {message}"
-            raise type(exc)(message) from exc
 
     return [MeasuredSample(read(f), read(centres[i]) if centres else None) for i, f in enumerate(fibers)]
 
@@ -159,7 +150,8 @@ def run_job(job_id: str, previous_owner: str | None = None, settings: Settings |
             heartbeat.report("loading", 0.0)
             with Session(engine) as session:
                 options = session.scalar(select(FitJob.options).where(FitJob.id == job_id)) or {}
-            samples = load_samples(engine, BlobStore(settings.blob_dir), job_id)
+            samples = load_samples(engine, BlobStore(settings.blob_dir), job_id,
+                                   UploadLimits.of(settings))
             result = fit_yarn(samples, fit_options(options), progress=fit_progress(heartbeat.report))
             heartbeat.report("saving", 1.0)
         yarn_id = ledger.complete(engine, job_id, owner, result.params.model_dump(),

@@ -1,9 +1,11 @@
 """Fit jobs: upload measured fibers, follow the fit, read the report.
 
-``POST /fits`` validates every upload with the core reader before anything
-is queued, stores the files in the blob store under generated names, writes
-the job (state ``queued``) and its uploads in one transaction, then hands the
-job id to the queue. The job row is the ledger; the queue carries only ids.
+``POST /fits`` stages every upload in the blob store's staging folder, checks
+it there with the reader the worker uses (:mod:`store.uploads`), moves the
+files in under generated names only when all are accepted (a refused upload
+leaves nothing on disk), writes the job (state ``queued``) and its uploads in
+one transaction, then hands the job id to the queue. The job row is the
+ledger; the queue carries only ids.
 """
 
 from __future__ import annotations
@@ -12,7 +14,6 @@ import hashlib
 import json
 from typing import Annotated, Literal
 
-import numpy as np
 from fastapi import APIRouter, File, Form, Query, Response, UploadFile
 from sqlalchemy import func, select
 from sqlalchemy.exc import IntegrityError
@@ -20,10 +21,11 @@ from sqlalchemy.exc import IntegrityError
 from api.deps import BlobsDep, CurrentKey, SessionDep, SettingsDep
 from api.errors import ERROR_RESPONSES, ApiError
 from api.schemas import JobOut, JobPage, Text, UploadOut
-from core.errors import FormatError
+from core.curves import Curves
 from core.model import MAX_PLIES
 from store.blobs import BlobStore, BlobTooLarge
 from store.models import FitJob, Upload
+from store.uploads import UploadLimits, UploadRefused, check_ply_centers, read_upload
 
 __all__ = ["router", "job_out"]
 
@@ -43,43 +45,29 @@ def job_out(job: FitJob) -> JobOut:
     )
 
 
-def _read_curves(path, original_name: str):
-    """The curves of an uploaded file, read by the core reader: the format from the file's
-    name where it has a known extension, else detected from the content."""
-    from core.formats import format_for_path, read_curves
-
-    return read_curves(path, format_for_path(original_name))
-
-
-def _check_curves(path, role: str, position: int, original_name: str) -> None:
-    where = f"{role}[{position}] ({original_name!r})"
-    try:
-        curves = _read_curves(path, original_name)
-    except FormatError as exc:
-        msg = str(exc).replace(str(path), original_name)
-        raise ApiError(422, "bad_file", f"{where}: {msg}", role) from None
-    if len(curves) == 0 or curves.n_points == 0:
-        raise ApiError(422, "bad_file", f"{where}: the file holds no curves", role)
-    if not np.isfinite(curves.points).all():
-        raise ApiError(422, "bad_file", f"{where}: the file has non-finite coordinates", role)
-
-
-def _store(blobs: BlobStore, files: list[UploadFile], role: str, budget: list[int]) -> list[Upload]:
-    uploads = []
+def _stage(blobs: BlobStore, files: list[UploadFile], role: str, budget: list[int],
+           limits: UploadLimits, staged: list) -> list[Curves]:
+    """Stage and check each file of ``role``; appends ``(role, position, name, Staged)`` to
+    ``staged`` as it goes (so the caller can discard them) and returns the curves read."""
+    curves = []
     for position, f in enumerate(files):
         name = (f.filename or "").replace("\x00", "")[:255] or f"{role}-{position}"
         try:
-            key, size, digest = blobs.put(f.file, max_bytes=budget[0])
+            st = blobs.stage(f.file, max_bytes=budget[0])
         except BlobTooLarge as exc:
             raise ApiError(413, "too_large", f"the uploads exceed the limit of {exc.limit} bytes "
                            f"(at {role}[{position}] {name!r})", role) from None
-        budget[0] -= size
-        uploads.append(Upload(role=role, position=position, original_name=name, blob_key=key,
-                              size=size, sha256=digest))
-        if size == 0:
-            raise ApiError(422, "bad_file", f"{role}[{position}] ({name!r}): the file is empty", role)
-        _check_curves(blobs.path(key), role, position, name)
-    return uploads
+        staged.append((role, position, name, st))
+        budget[0] -= st.size
+        where = f"{role}[{position}] ({name!r})"
+        if st.size == 0:
+            raise ApiError(422, "bad_file", f"{where}: the file is empty", role)
+        try:
+            curves.append(read_upload(st.path, name, where, limits, role))
+        except UploadRefused as exc:
+            code = "too_large" if exc.status == 413 else "bad_file"
+            raise ApiError(exc.status, code, str(exc), role) from None
+    return curves
 
 
 def _enqueue(job_id: str, settings, engine) -> None:
@@ -115,22 +103,39 @@ def create_fit(
     if len(fibers) + len(ply_centers) > MAX_FILES:
         raise ApiError(422, "invalid", f"at most {MAX_FILES} files per fit", "fibers")
     budget = [settings.max_upload_bytes]
-    uploads: list[Upload] = []
+    limits = UploadLimits.of(settings)
+    staged: list = []
     try:
-        uploads += _store(blobs, fibers, "fibers", budget)
-        uploads += _store(blobs, ply_centers, "ply_centers", budget)
-    except BaseException:
-        for u in uploads:
-            blobs.delete(u.blob_key)
-        raise
-    options = {"plies": plies, "c_min": c_min, "c_max": c_max, "name": name, "material": material,
-               "notes": notes}
-    input_hash = hashlib.sha256(json.dumps(
-        {"files": [[u.role, u.sha256] for u in uploads], "options": options}, sort_keys=True
-    ).encode()).hexdigest()
+        _stage(blobs, fibers, "fibers", budget, limits, staged)
+        centers = _stage(blobs, ply_centers, "ply_centers", budget, limits, staged)
+        try:
+            check_ply_centers(len(fibers), centers, plies)
+        except UploadRefused as exc:
+            raise ApiError(422, "bad_file", str(exc), "ply_centers") from None
+        del centers
+        return _queue(session, settings, blobs, key, response, staged, {
+            "plies": plies, "c_min": c_min, "c_max": c_max, "name": name, "material": material,
+            "notes": notes})
+    finally:
+        for *_, st in staged:
+            blobs.discard(st)  # a no-op for the files moved in
 
+
+def _queue(session, settings, blobs: BlobStore, key, response: Response, staged: list,
+           options: dict) -> JobOut:
+    """The job of the accepted uploads: an existing one for the same input, else a new one
+    (the staged files moved in), queued."""
+    input_hash = hashlib.sha256(json.dumps(
+        {"files": [[role, st.sha256] for role, _, _, st in staged], "options": options}, sort_keys=True
+    ).encode()).hexdigest()
     existing = _find(session, key.id, input_hash)
+    if existing is not None and existing.state == "succeeded" and existing.yarn_id is None:
+        _forget(session, blobs, existing)  # its yarn was deleted: fit the upload again
+        existing = None
     if existing is None:
+        uploads = [Upload(role=role, position=position, original_name=name,
+                          blob_key=blobs.commit(st), size=st.size, sha256=st.sha256)
+                   for role, position, name, st in staged]
         job = FitJob(owner_id=key.id, state="queued", input_hash=input_hash, options=options,
                      uploads=uploads)
         session.add(job)
@@ -138,12 +143,12 @@ def create_fit(
             session.commit()
         except IntegrityError:  # the same upload arrived concurrently
             session.rollback()
+            for u in uploads:
+                blobs.delete(u.blob_key)
             existing = _find(session, key.id, input_hash)
             if existing is None:
                 raise
     if existing is not None:
-        for u in uploads:
-            blobs.delete(u.blob_key)
         response.status_code = 200
         response.headers["Location"] = f"/fits/{existing.id}"
         return job_out(existing)
@@ -151,6 +156,15 @@ def create_fit(
     session.refresh(job)
     response.headers["Location"] = f"/fits/{job.id}"
     return job_out(job)
+
+
+def _forget(session, blobs: BlobStore, job: FitJob) -> None:
+    """Delete a finished job whose yarn is gone, with its uploads and their files."""
+    keys = [u.blob_key for u in job.uploads]
+    session.delete(job)
+    session.commit()
+    for k in keys:
+        blobs.delete(k)
 
 
 def _find(session, owner_id: str, input_hash: str) -> FitJob | None:

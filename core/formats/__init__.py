@@ -111,14 +111,16 @@ def detect_format(path_or_bytes) -> str:
     return found
 
 
-def read_curves(source, fmt: str | None = None) -> Curves:
+def read_curves(source, fmt: str | None = None, max_bytes: int | None = None) -> Curves:
     """Read curves from a path, bytes or a binary file; gzip is undone transparently.
 
     With ``fmt=None`` the format is sniffed from the content (then the extension).
+    ``max_bytes`` caps the input's size after unpacking (a gzip bomb is refused with
+    :class:`core.formats._io.TooLarge` once that much is unpacked, in that much memory).
     """
     from core.formats._io import load_source
 
-    src = load_source(source)
+    src = load_source(source, max_bytes=max_bytes)
     if fmt is None:
         fmt = _sniff(src.data) or (format_for_path(source) if isinstance(source, (str, Path)) else None)
         if fmt is None:

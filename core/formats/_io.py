@@ -21,9 +21,18 @@ import numpy as np
 
 from core.errors import FormatError
 
-__all__ = ["Source", "load_source", "Pieces", "rechunk", "check_finite"]
+__all__ = ["Source", "load_source", "Pieces", "rechunk", "check_finite", "TooLarge"]
 
 GZIP_MAGIC = b"\x1f\x8b"
+_READ_CHUNK = 1 << 20
+
+
+class TooLarge(FormatError):
+    """An input unpacks to more than the size a caller allows (a gzip bomb, or just too big)."""
+
+    def __init__(self, name: str, limit: int, what: str = "max_unpacked_bytes"):
+        super().__init__(f"{name}: unpacks to more than {limit} bytes (the limit {what})")
+        self.limit = limit
 
 
 class Source:
@@ -34,29 +43,67 @@ class Source:
         self.name = name
 
 
-def load_source(source, name: str | None = None) -> Source:
-    """Bytes of a path, a bytes-like object or a binary file, gunzipped when compressed."""
+def load_source(source, name: str | None = None, max_bytes: int | None = None) -> Source:
+    """Bytes of a path, a bytes-like object or a binary file, gunzipped when compressed.
+
+    With ``max_bytes``, an input (after gunzipping) longer than that is refused with
+    :class:`TooLarge` once that many bytes have been unpacked: memory stays within the
+    cap and one read chunk whatever the compression ratio.
+    """
     if isinstance(source, (str, Path)):
         name = name or str(source)
-        data = Path(source).read_bytes()
-    elif isinstance(source, (bytes, bytearray, memoryview)):
-        data = bytes(source)
-        name = name or "input"
-    elif hasattr(source, "read"):
-        data = source.read()
-        name = name or str(getattr(source, "name", "input"))
-        if not isinstance(data, bytes):
-            raise FormatError(f"{name}: expected a binary file, got text")
+        with open(source, "rb") as fh:
+            return _load_stream(fh, name, max_bytes)
+    if isinstance(source, (bytes, bytearray, memoryview)):
+        return _load_stream(io.BytesIO(source), name or "input", max_bytes)
+    if hasattr(source, "read"):
+        return _load_stream(source, name or str(getattr(source, "name", "input")), max_bytes)
+    raise TypeError(f"cannot read curves from a {type(source).__name__}")
+
+
+def _load_stream(fh, name: str, max_bytes: int | None) -> Source:
+    head = fh.read(2)
+    if not isinstance(head, bytes):
+        raise FormatError(f"{name}: expected a binary file, got text")
+    limit = max_bytes if max_bytes is not None else -1
+    if head == GZIP_MAGIC:
+        data = _gunzip(_chunks(fh, head), name, max_bytes)
     else:
-        raise TypeError(f"cannot read curves from a {type(source).__name__}")
-    if data[:2] == GZIP_MAGIC:
-        try:
-            data = gzip.decompress(data)
-        except (OSError, EOFError, zlib.error) as exc:
-            raise FormatError(f"{name}: corrupt gzip data ({exc})") from None
+        data = head + fh.read(limit - len(head) + 1 if limit >= 0 else -1)
+        if max_bytes is not None and len(data) > max_bytes:
+            raise TooLarge(name, max_bytes)
     if not data.strip():
         raise FormatError(f"{name}: empty file")
     return Source(data, name)
+
+
+def _chunks(fh, head: bytes) -> Iterator[bytes]:
+    yield head
+    while chunk := fh.read(_READ_CHUNK):
+        yield chunk
+
+
+def _gunzip(chunks: Iterator[bytes], name: str, max_bytes: int | None) -> bytes:
+    """The concatenated members of a gzip stream (as :func:`gzip.decompress` reads them),
+    unpacked at most a chunk at a time and refused once past ``max_bytes``."""
+    out = bytearray()
+    unpack, fed = zlib.decompressobj(wbits=31), False
+    try:
+        for chunk in chunks:
+            while chunk:
+                fed = True
+                out += unpack.decompress(chunk, _READ_CHUNK)
+                if max_bytes is not None and len(out) > max_bytes:
+                    raise TooLarge(name, max_bytes)
+                chunk = unpack.unconsumed_tail
+                if unpack.eof:  # one member ends; another may follow
+                    chunk = unpack.unused_data.lstrip(b"\x00")
+                    unpack, fed = zlib.decompressobj(wbits=31), False
+    except zlib.error as exc:
+        raise FormatError(f"{name}: corrupt gzip data ({exc})") from None
+    if fed:
+        raise FormatError(f"{name}: corrupt gzip data (the stream ends before its last member does)")
+    return bytes(out)
 
 
 def check_finite(points: np.ndarray, name: str, where=None) -> None:

@@ -1,0 +1,128 @@
+"""The one reader of uploaded curve files, used by the API (at upload) and the worker (at fit).
+
+:func:`read_upload` parses a stored file with the core reader (the format its
+original name gives, else the one its content shows), unpacking gzip up to
+:attr:`UploadLimits.max_unpacked_bytes`, and refuses what no fit can use: no
+curves, non-finite coordinates, more curves or vertices than the limits, or
+fibers too short to carry the fit's statistics. :func:`check_ply_centers`
+refuses tracked ply centres that contradict each other or the ply count.
+Every refusal is an :class:`UploadRefused` whose message names the file.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from core.curves import Curves
+from core.errors import FormatError
+from core.model import MAX_PLIES
+
+__all__ = ["UploadLimits", "UploadRefused", "read_upload", "check_ply_centers", "MIN_CENTER_VERTICES",
+           "CENTERS_APART_CM"]
+
+#: A tracked ply centre needs this many vertices for its helix fit (Sec. 4.1: the centre line
+#: is a helix of three unknowns fitted by least squares; fewer points leave it undetermined).
+MIN_CENTER_VERTICES = 8
+#: Two ply centres closer than this all along (a tenth of a micrometre) are the same curve.
+CENTERS_APART_CM = 1e-5
+
+
+class UploadRefused(FormatError):
+    """An upload no fit can use; ``status`` is 413 for a size limit, else 422."""
+
+    def __init__(self, message: str, status: int = 422):
+        super().__init__(message)
+        self.status = status
+
+
+@dataclass(frozen=True)
+class UploadLimits:
+    """What an upload may hold (settings of the same names)."""
+
+    max_unpacked_bytes: int
+    max_upload_curves: int
+    max_upload_vertices: int
+    min_curve_vertices: int
+
+    @classmethod
+    def of(cls, settings) -> UploadLimits:
+        return cls(**{f: getattr(settings, f) for f in cls.__dataclass_fields__})
+
+
+def read_upload(path: Path, original_name: str, where: str, limits: UploadLimits,
+                role: str = "fibers") -> Curves:
+    """The curves of uploaded file ``path``; ``where`` names it in messages (e.g.
+    ``"fibers[0] ('a.txt')"``). Fiber files must have a median curve of at least
+    ``min_curve_vertices`` vertices; ply-centre files are checked by :func:`check_ply_centers`."""
+    from core.formats import format_for_path, read_curves
+    from core.formats._io import TooLarge
+
+    try:
+        curves = read_curves(path, format_for_path(original_name),
+                             max_bytes=limits.max_unpacked_bytes)
+    except TooLarge as exc:
+        raise UploadRefused(f"{where}: the file unpacks to more than {exc.limit} bytes "
+                            "(the limit max_unpacked_bytes)", 413) from None
+    except FormatError as exc:
+        raise UploadRefused(f"{where}: {str(exc).replace(str(path), original_name)}") from None
+    if len(curves) == 0 or curves.n_points == 0:
+        raise UploadRefused(f"{where}: the file holds no curves")
+    if len(curves) > limits.max_upload_curves:
+        raise UploadRefused(f"{where}: {len(curves)} curves, more than the limit max_upload_curves "
+                            f"= {limits.max_upload_curves}", 413)
+    if curves.n_points > limits.max_upload_vertices:
+        raise UploadRefused(f"{where}: {curves.n_points} vertices, more than the limit "
+                            f"max_upload_vertices = {limits.max_upload_vertices}", 413)
+    if not np.isfinite(curves.points).all():
+        raise UploadRefused(f"{where}: the file has non-finite coordinates")
+    median = float(np.median(curves.counts))
+    if role == "fibers" and median < limits.min_curve_vertices:
+        raise UploadRefused(f"{where}: half the curves have fewer than {limits.min_curve_vertices} "
+                            f"vertices (median {median:g}); curves that short carry no fiber twist "
+                            "or migration to fit (the limit min_curve_vertices)")
+    return curves
+
+
+def check_ply_centers(n_fiber_files: int, centers: list[Curves], plies: int | None) -> None:
+    """Refuse tracked ply centres no fit can use: not one file per fiber file, a curve count
+    other than ``plies`` (or differing between files, or over :data:`MAX_PLIES`), a centre
+    curve too short for its helix fit, or two centre curves on top of each other."""
+    if not centers:
+        return
+    if len(centers) != n_fiber_files:
+        raise UploadRefused(f"{len(centers)} ply-centre files for {n_fiber_files} fiber "
+                            f"file{'s' if n_fiber_files != 1 else ''}: give one ply-centre file per "
+                            "fiber file, in the same order, or none")
+    for i, c in enumerate(centers):
+        where = f"ply_centers[{i}]"
+        k = len(c)
+        if plies is not None and k != plies:
+            raise UploadRefused(f"{where}: {k} centre curve{'s' if k != 1 else ''}, but plies={plies}: "
+                                "give one centre curve per ply")
+        if k != len(centers[0]):
+            raise UploadRefused(f"{where}: {k} centre curves, but ply_centers[0] has "
+                                f"{len(centers[0])}: every sample has the same plies")
+        if k > MAX_PLIES:
+            raise UploadRefused(f"{where}: {k} centre curves, more than the {MAX_PLIES} plies a yarn has")
+        short = np.flatnonzero(c.counts < MIN_CENTER_VERTICES)
+        if len(short):
+            raise UploadRefused(f"{where}: centre curve {int(short[0])} has {int(c.counts[short[0]])} "
+                                f"vertices; a ply centre needs at least {MIN_CENTER_VERTICES} for its "
+                                "helix fit")
+        _check_apart(c, where)
+
+
+def _check_apart(c: Curves, where: str) -> None:
+    from scipy.spatial import cKDTree
+
+    lines = list(c)
+    for a in range(len(lines)):
+        tree = cKDTree(lines[a])
+        for b in range(a + 1, len(lines)):
+            gap = float(np.median(tree.query(lines[b])[0]))
+            if gap < CENTERS_APART_CM:
+                raise UploadRefused(f"{where}: centre curves {a} and {b} lie on top of each other "
+                                    f"(median distance {gap:.3g} cm); each ply has its own centre")
