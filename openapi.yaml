@@ -971,6 +971,16 @@ paths:
           - type: string
           - type: 'null'
           title: If-None-Match
+      - name: x-api-key
+        in: header
+        required: false
+        schema:
+          anyOf:
+          - type: string
+          - type: 'null'
+          description: API key, optional here
+          title: X-Api-Key
+        description: API key, optional here
       responses:
         '200':
           description: The PNG; ETag = its cache key

@@ -6,8 +6,11 @@ from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
 
+from api.docs_ui import install_docs
 from api.errors import install_error_handlers
+from api.head import HeadAsGet
 from api.limits import LimitsMiddleware
+from api.ratelimit import make_limiter
 from api.routes import dashboard, fits, health, previews, yarns
 from api.sweeper import Sweeper, sweep_orphans
 from store.blobs import BlobStore
@@ -43,18 +46,22 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         sweeper.stop()
         engine.dispose()
 
-    app = FastAPI(title="yarnfit", version="0.1.0", description=DESCRIPTION, lifespan=lifespan)
+    app = FastAPI(title="yarnfit", version="0.1.0", description=DESCRIPTION, lifespan=lifespan,
+                  docs_url=None, redoc_url=None)
     app.state.settings = settings
     app.state.engine = engine
     app.state.sessionmaker = make_sessionmaker(engine)
     app.state.blobs = blobs
+    app.state.render_quota = make_limiter(settings.anon_renders_per_hour, 3600.0, settings, "renders")
     install_error_handlers(app)
     app.include_router(fits.router)
     app.include_router(yarns.router)
     app.include_router(previews.router)
     app.include_router(health.router)
     app.include_router(dashboard.router)
-    app.add_middleware(LimitsMiddleware, settings=settings)
+    install_docs(app)
+    app.add_middleware(LimitsMiddleware, settings=settings, engine=engine)
+    app.add_middleware(HeadAsGet)
     return app
 
 

@@ -58,6 +58,14 @@ class Settings(BaseSettings):
     max_geometry_length: float = Field(default=1000.0, gt=0.0, description="cm (10 m)")
     max_geometry_vertices: int = Field(default=50_000_000, gt=0)
     rate_limit_per_minute: int = Field(default=600, ge=0, description="per key or IP; 0 = off")
+    anon_preview_max_pixels: int = Field(default=512 * 512, gt=0,
+                                         description="width x height of a preview asked without a key")
+    anon_preview_max_spp: int = Field(default=64, gt=0, description="samples per pixel without a key")
+    anon_preview_max_length: float = Field(default=5.0, gt=0.0, description="cm shown without a key")
+    anon_renders_per_hour: int = Field(
+        default=30, ge=0, description="new preview renders per client address without a key; 0 = off")
+    max_queued_renders: int = Field(
+        default=100, gt=0, description="renders waiting beyond which a request without a key is refused")
     job_time_limit_s: int = Field(default=1800, gt=0)
     lease_seconds: int = Field(default=60, gt=0)
     sweep_interval_s: float = Field(

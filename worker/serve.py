@@ -1,9 +1,10 @@
 """``yarnfit serve``: the whole service from one command.
 
 Brings the database to the newest schema (``alembic upgrade head``), then
-starts two processes: the API (uvicorn, ``api.main:app``) and a Celery worker
-(``worker.celery_app``), prints the URL once the API answers, and stops both
-on Ctrl-C or SIGTERM (and stops the other when one of them dies).
+starts three processes: the API (uvicorn, ``api.main:app``), a Celery worker
+for fits and one for preview renders (``worker.celery_app``, each on its own
+queue, so a fit never waits behind renders), prints the URL once the API
+answers, and stops them all on Ctrl-C or SIGTERM (and the others when one dies).
 
 With no configuration everything lives under ``YARNFIT_HOME`` (default
 ``~/.yarnfit``): the SQLite database, the embedded broker and the uploaded
@@ -108,7 +109,13 @@ def run(args: argparse.Namespace) -> int:
     """Run the service until interrupted; returns the exit code."""
     from store.migrate import upgrade
     from store.settings import get_settings
-    from worker.celery_app import app_for, is_embedded_broker, prepare_embedded_broker
+    from worker.celery_app import (
+        FIT_QUEUE,
+        RENDER_QUEUE,
+        app_for,
+        is_embedded_broker,
+        prepare_embedded_broker,
+    )
 
     settings = get_settings()
     if args.concurrency < 1:
@@ -126,10 +133,12 @@ def run(args: argparse.Namespace) -> int:
     env = dict(os.environ, YARNFIT_HOME=str(settings.home), PYTHONUNBUFFERED="1")
     api = _start([sys.executable, "-m", "uvicorn", "api.main:app", "--host", args.host,
                   "--port", str(args.port), "--log-level", "warning", "--no-access-log"], env)
-    worker = _start([sys.executable, "-m", "celery", "--quiet", "-A", "worker.celery_app", "worker",
-                     "--concurrency", str(args.concurrency), "--loglevel", "warning",
-                     "-n", f"yarnfit-{os.getpid()}@%h", "--without-gossip", "--without-mingle"], env)
-    children = [api, worker]
+    workers = [_start([sys.executable, "-m", "celery", "--quiet", "-A", "worker.celery_app", "worker",
+                       "-Q", queue, "--concurrency", str(n), "--loglevel", "warning",
+                       "-n", f"yarnfit-{role}-{os.getpid()}@%h", "--without-gossip", "--without-mingle"],
+                      env)
+               for role, queue, n in (("fits", FIT_QUEUE, args.concurrency), ("renders", RENDER_QUEUE, 1))]
+    children = [api, *workers]
 
     def on_term(_signum, _frame):
         raise KeyboardInterrupt

@@ -8,6 +8,11 @@ back) as ``queued``, the key goes to the render queue
 (:func:`worker.render_tasks.enqueue_render`), and the answer is 202 with a
 ``Retry-After``. Previews outlive the yarn that first asked for them: they are
 keyed by content, and another yarn with the same parameters shares them.
+
+A request without an API key renders on a budget: smaller images, fewer samples
+and a shorter yarn (``anon_preview_max_*``), at most ``anon_renders_per_hour``
+new renders per client address, and none while ``max_queued_renders`` renders
+wait; a cached picture is always answered.
 """
 
 from __future__ import annotations
@@ -17,14 +22,16 @@ from typing import Annotated, Literal
 
 from fastapi import APIRouter, Header, Query, Request, Response
 from fastapi.responses import JSONResponse
-from pydantic import BaseModel
-from sqlalchemy import and_, update
+from pydantic import BaseModel, ValidationError
+from sqlalchemy import and_, func, select, update
 from sqlalchemy.exc import IntegrityError
 
-from api.deps import BlobsDep, SessionDep
+from api.deps import BlobsDep, OptionalKey, SessionDep
 from api.errors import ERROR_RESPONSES, ApiError
+from api.ratelimit import RateLimiter
 from core.errors import ParameterError
 from core.model import YarnParams
+from core.params_io import validation_message
 from core.render import preview_cache_key
 from store.models import Preview, Yarn, utcnow
 
@@ -82,6 +89,49 @@ def _create(session, row: Preview) -> bool:
     return True
 
 
+def stored_params(params: dict) -> YarnParams:
+    """A yarn's stored parameters, validated; a row written before the bounds of
+    :class:`core.model.YarnParams` held is answered 422 naming the offending field."""
+    try:
+        return YarnParams.model_validate(params)
+    except ValidationError as exc:
+        raise ApiError(422, "invalid", f"the yarn's parameters are out of bounds: "
+                       f"{validation_message(exc)}") from None
+
+
+def _check_budget(request: Request, options: dict) -> None:
+    """Refuse what a caller without a key may not render (the budget in the module docstring)."""
+    settings = request.app.state.settings
+    if options["width"] * options["height"] > settings.anon_preview_max_pixels:
+        raise ApiError(403, "needs_key", f"width x height: without an API key a preview has at most "
+                       f"{settings.anon_preview_max_pixels} pixels", "width")
+    if options["spp"] > settings.anon_preview_max_spp:
+        raise ApiError(403, "needs_key", f"spp: without an API key a preview has at most "
+                       f"{settings.anon_preview_max_spp} samples per pixel", "spp")
+    if options["length"] > settings.anon_preview_max_length:
+        raise ApiError(403, "needs_key", f"length: without an API key a preview shows at most "
+                       f"{settings.anon_preview_max_length} cm", "length")
+
+
+def _take_render(request: Request, session, anonymous: bool) -> None:
+    """Count one new render against an anonymous caller's quota and the queue cap."""
+    if not anonymous:
+        return
+    settings = request.app.state.settings
+    waiting = session.scalar(select(func.count()).select_from(Preview)
+                             .where(Preview.state.in_(("queued", "rendering"))))
+    if waiting >= settings.max_queued_renders:
+        raise ApiError(429, "queue_full", f"{waiting} renders are waiting (the limit "
+                       "max_queued_renders); ask again later, or with an API key",
+                       headers={"Retry-After": "30"})
+    wait = request.app.state.render_quota.acquire(
+        "ip:" + str(request.client.host if request.client else "?"))
+    if wait > 0:
+        raise ApiError(429, "rate_limited", f"at most {settings.anon_renders_per_hour} new preview "
+                       "renders per hour without an API key",
+                       headers={"Retry-After": RateLimiter.retry_after(wait)})
+
+
 def _enqueue(request: Request, cache_key: str) -> None:
     from worker.celery_app import app_for
     from worker.render_tasks import enqueue_render
@@ -101,6 +151,7 @@ def get_preview(
     request: Request,
     session: SessionDep,
     blobs: BlobsDep,
+    key: OptionalKey,
     width: Annotated[int, Query(ge=16, le=1024, description="image width, pixels")] = 512,
     height: Annotated[int, Query(ge=16, le=1024, description="image height, pixels")] = 256,
     spp: Annotated[int, Query(ge=1, le=256, description="samples per pixel")] = 32,
@@ -112,8 +163,11 @@ def get_preview(
     if yarn is None:
         raise ApiError(404, "not_found", f"no yarn with id {yarn_id!r}", "yarn_id")
     options = {"width": width, "height": height, "spp": spp, "length": length, "seed": seed}
+    anonymous = key is None
+    if anonymous:
+        _check_budget(request, options)
     try:
-        cache_key = preview_cache_key(YarnParams.model_validate(yarn.params), **options)
+        cache_key = preview_cache_key(stored_params(yarn.params), **options)
     except ParameterError as exc:
         raise ApiError(422, "invalid", str(exc)) from None
     etag = f'"{cache_key}"'
@@ -124,6 +178,7 @@ def get_preview(
 
     row = session.get(Preview, cache_key)
     if row is None:
+        _take_render(request, session, anonymous)
         created = _create(session, Preview(cache_key=cache_key, yarn_id=yarn.id, params=yarn.params,
                                            options=options, width=width, height=height, spp=spp))
         if created:
@@ -142,6 +197,7 @@ def get_preview(
     if row.state == "failed":
         if not row.retryable:
             raise ApiError(422, "render_failed", f"the preview cannot be rendered: {row.error}")
+        _take_render(request, session, anonymous)
         if _requeue(session, cache_key, and_(Preview.state == "failed", Preview.retryable.is_(True))):
             _enqueue(request, cache_key)
         return _pending("queued")

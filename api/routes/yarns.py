@@ -167,8 +167,10 @@ def get_geometry(
     yarn_id: str,
     session: SessionDep,
     settings: SettingsDep,
-    length: Annotated[float, Query(gt=0, le=1e5, description="sample length along z, cm")] = 1.0,
-    spacing: Annotated[float, Query(gt=1e-5, le=10.0, description="vertex spacing along z, cm")] = 0.01,
+    length: Annotated[float, Query(gt=0, le=1e5, allow_inf_nan=False,
+                                   description="sample length along z, cm")] = 1.0,
+    spacing: Annotated[float, Query(gt=1e-5, le=10.0, allow_inf_nan=False,
+                                    description="vertex spacing along z, cm")] = 0.01,
     seed: Annotated[int, Query(ge=0, le=2**32 - 1)] = 1,
     format: Annotated[str, Query(max_length=20, description="bcc, txt, obj, ply or mitsuba")] = "bcc",
     if_none_match: Annotated[str | None, Header()] = None,
@@ -194,14 +196,14 @@ def get_geometry(
     ).encode()).hexdigest()[:32]
     etag = f'"{tag}"'
     headers = {"ETag": etag, "Cache-Control": "public, max-age=0, must-revalidate"}
-    if if_none_match and (if_none_match.strip() == "*" or etag in
-                          [t.strip().removeprefix("W/") for t in if_none_match.split(",")]):
-        return Response(status_code=304, headers=headers)
     most = vertex_bound(params, sample)
     if most > settings.max_geometry_vertices:
         raise ApiError(413, "too_large", f"the geometry would have up to {most} vertices, more than "
                        f"the limit of {settings.max_geometry_vertices}; ask for a shorter length or "
                        "a coarser spacing", "length")
+    if if_none_match and (if_none_match.strip() == "*" or etag in
+                          [t.strip().removeprefix("W/") for t in if_none_match.split(",")]):
+        return Response(status_code=304, headers=headers)
     try:
         plan = plan_yarn(params, sample, seed, max_vertices=settings.max_geometry_vertices)
     except ParameterError as exc:  # parameters the generator cannot realise on this sample
