@@ -5,12 +5,14 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Annotated, Any, Literal
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
 
+from api.errors import ApiError
 from core.model import YarnParams
+from core.params_io import validation_message
 
-__all__ = ["Text", "YarnOut", "YarnPage", "YarnCreate", "YarnDerive", "JobOut", "JobPage", "UploadOut",
-           "Health", "CheckOut"]
+__all__ = ["stored_params", "Text", "YarnOut", "YarnPage", "YarnCreate", "YarnDerive", "JobOut", "JobPage",
+           "UploadOut", "Health", "CheckOut"]
 
 _IN = ConfigDict(extra="forbid", allow_inf_nan=False)
 Name = Field(min_length=1, max_length=200)
@@ -30,6 +32,16 @@ def _storable(text: str) -> str:
 #: Text a user gives (names, notes): any characters but NUL and lone surrogates, which no
 #: database stores.
 Text = Annotated[str, AfterValidator(_storable)]
+
+
+def stored_params(params: dict) -> YarnParams:
+    """A yarn's stored parameters, validated; a row written before the bounds of
+    :class:`core.model.YarnParams` held is answered 422 naming the offending field."""
+    try:
+        return YarnParams.model_validate(params)
+    except ValidationError as exc:
+        raise ApiError(422, "invalid", f"the yarn's parameters are out of bounds: "
+                       f"{validation_message(exc)}") from None
 
 
 class YarnOut(BaseModel):

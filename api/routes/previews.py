@@ -22,16 +22,15 @@ from typing import Annotated, Literal
 
 from fastapi import APIRouter, Header, Query, Request, Response
 from fastapi.responses import JSONResponse
-from pydantic import BaseModel, ValidationError
+from pydantic import BaseModel
 from sqlalchemy import and_, func, select, update
 from sqlalchemy.exc import IntegrityError
 
 from api.deps import BlobsDep, OptionalKey, SessionDep
 from api.errors import ERROR_RESPONSES, ApiError
 from api.ratelimit import RateLimiter
+from api.schemas import stored_params
 from core.errors import ParameterError
-from core.model import YarnParams
-from core.params_io import validation_message
 from core.render import preview_cache_key
 from store.models import Preview, Yarn, utcnow
 
@@ -87,16 +86,6 @@ def _create(session, row: Preview) -> bool:
         session.rollback()
         return False
     return True
-
-
-def stored_params(params: dict) -> YarnParams:
-    """A yarn's stored parameters, validated; a row written before the bounds of
-    :class:`core.model.YarnParams` held is answered 422 naming the offending field."""
-    try:
-        return YarnParams.model_validate(params)
-    except ValidationError as exc:
-        raise ApiError(422, "invalid", f"the yarn's parameters are out of bounds: "
-                       f"{validation_message(exc)}") from None
 
 
 def _check_budget(request: Request, options: dict) -> None:

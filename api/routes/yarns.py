@@ -15,7 +15,7 @@ from sqlalchemy import func, select
 from api.deps import CurrentKey, SessionDep, SettingsDep
 from api.edits import apply_edits
 from api.errors import ERROR_RESPONSES, ApiError
-from api.schemas import YarnCreate, YarnDerive, YarnOut, YarnPage
+from api.schemas import YarnCreate, YarnDerive, YarnOut, YarnPage, stored_params
 from core.errors import ParameterError
 from core.formats.authors_params import AuthorsFile, format_authors_params
 from core.model import Sample, YarnParams
@@ -95,7 +95,7 @@ def get_yarn(yarn_id: str, session: SessionDep) -> YarnOut:
 def derive_yarn(yarn_id: str, body: YarnDerive, session: SessionDep, key: CurrentKey,
                 response: Response) -> YarnOut:
     parent = _get_yarn(session, yarn_id)
-    params = apply_edits(YarnParams.model_validate(parent.params), body.scale, body.set)
+    params = apply_edits(stored_params(parent.params), body.scale, body.set)
     yarn = Yarn(name=body.name or f"{parent.name} (derived)",
                 material=body.material if body.material is not None else parent.material,
                 notes=body.notes if body.notes is not None else "",
@@ -179,7 +179,7 @@ def get_geometry(
     from core.generate import plan_yarn, vertex_bound
 
     yarn = _get_yarn(session, yarn_id)
-    params, name = YarnParams.model_validate(yarn.params), yarn.name
+    params, name = stored_params(yarn.params), yarn.name
     session.close()  # no database connection is held while the geometry streams
     if format not in formats.FORMATS:
         raise ApiError(422, "invalid", f"format: unknown geometry format {format!r}; the formats are "
