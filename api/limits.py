@@ -2,8 +2,9 @@
 
 * URLs with NUL characters are refused (422): no database stores them;
 * a rate limit per verified API key, else per client address (429 + Retry-After): a key
-  value counts as a key only once the database knows it, so made-up keys share their
-  address's allowance; the count is shared through Redis when the service runs on it;
+  value counts as a key only when the database knows it (a valid key is remembered for
+  30 s), so made-up keys share their address's allowance; the count is shared through
+  Redis when the service runs on it;
 * the upload size: a body announced larger than ``max_upload_bytes`` (plus room for the
   multipart framing) is refused with 413 before it is read, and a body sent without a
   length is cut off with 413 as soon as it passes that size.
@@ -75,10 +76,10 @@ class LimitsMiddleware:
             secret = headers.get(b"x-api-key")
             digest = hash_secret(secret.decode("latin-1")) if secret else None
             key_id = self.keys.get(digest) if digest else None
+            if digest and key_id is None:  # one indexed lookup, as the route's own key check
+                key_id = await to_thread.run_sync(self.keys.verify, digest)
             caller = f"key:{key_id}" if key_id else "ip:" + str((scope.get("client") or ("?",))[0])
             wait = await to_thread.run_sync(self.limiter.acquire, caller)
-            if wait == 0 and digest and key_id is None:
-                await to_thread.run_sync(self.keys.verify, digest)  # counts by key from now on
             if wait > 0:
                 resp = error_response(
                     429, "rate_limited",
