@@ -12,6 +12,16 @@ The script starts its own API server (uvicorn, one process) on a fresh SQLite da
 under a temporary YARNFIT_HOME, or on ``--database-url`` (migrated first)::
 
     .venv/bin/python bench/load.py [--rate 200] [--seconds 10] [--length 1000]
+
+``--mixed`` runs the whole service instead (``yarnfit serve``: API, fit worker, render
+worker, default limits) and loads it with everything at once for ``--seconds``: anonymous
+preview renders, 10 cm geometry streams, reads of a yarn's parameters, one API key
+hammering ``GET /yarns`` as fast as it can (the others have keys of their own, the renders
+and geometry none), and fits of a real 1 cm sample posted one
+after another. It prints each fit's wait in the queue (post to running) and its time to
+finish, against the same fit on the idle service first, and what every other client got::
+
+    .venv/bin/python bench/load.py --mixed [--seconds 60]
 """
 
 from __future__ import annotations
@@ -145,6 +155,139 @@ def stream_rate(url: str) -> tuple[int, float, str | None]:
     return n, time.perf_counter() - t0, announced
 
 
+FIT_SAMPLE = ROOT / "tests" / "data" / "cotton1_seed1.txt.gz"
+
+
+def start_service(home: Path, port: int) -> subprocess.Popen:
+    """``yarnfit serve`` on a fresh home with the default limits; returns once it answers."""
+    env = {k: v for k, v in os.environ.items() if k not in ("DATABASE_URL", "REDIS_URL", "BROKER_URL")}
+    env.update(YARNFIT_HOME=str(home), PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen([str(Path(sys.executable).with_name("yarnfit")), "serve", "--port", str(port)],
+                            env=env, cwd=ROOT, stdout=subprocess.DEVNULL, start_new_session=True)
+    for _ in range(600):
+        try:
+            if httpx.get(f"http://127.0.0.1:{port}/health", timeout=1).json()["worker"]["ok"]:
+                return proc
+        except (httpx.HTTPError, ValueError, KeyError):
+            pass
+        time.sleep(0.2)
+    proc.kill()
+    raise SystemExit("yarnfit serve did not come up")
+
+
+def new_key(home: Path) -> str:
+    env = dict(os.environ, YARNFIT_HOME=str(home))
+    out = subprocess.run([str(Path(sys.executable).with_name("yarnfit")), "apikey", "create", "load"],
+                         env=env, capture_output=True, text=True, check=True)
+    return out.stdout.split()[-1]
+
+
+def one_fit(http: httpx.Client, note: str) -> tuple[float, float, str]:
+    """Post the sample (``note`` makes it a new job) and follow it: (queue wait s, total s, state)."""
+    t0 = time.perf_counter()
+    job = http.post("/fits", files=[("fibers", (FIT_SAMPLE.name, FIT_SAMPLE.read_bytes()))],
+                    data={"plies": "3", "notes": note}).json()
+    started = None
+    while True:
+        state = http.get(f"/fits/{job['id']}").json()["state"]
+        now = time.perf_counter() - t0
+        if state != "queued" and started is None:
+            started = now
+        if state in ("succeeded", "failed"):
+            return started, now, state
+        time.sleep(0.1)
+
+
+class Tally:
+    """Status codes and latencies of one kind of client."""
+
+    def __init__(self):
+        self.codes: dict[int, int] = {}
+        self.latency: list[float] = []
+
+    def add(self, code: int, seconds: float) -> None:
+        self.codes[code] = self.codes.get(code, 0) + 1
+        self.latency.append(seconds)
+
+    def line(self, name: str) -> str:
+        lat = np.array(self.latency or [np.nan]) * 1e3
+        codes = ", ".join(f"{c}: {n}" for c, n in sorted(self.codes.items()))
+        return (f"{name:<28} {sum(self.codes.values()):>6}  p50 {np.percentile(lat, 50):8.1f} ms  "
+                f"p99 {np.percentile(lat, 99):8.1f} ms  ({codes})")
+
+
+def mixed(seconds: float) -> None:
+    import threading
+
+    with tempfile.TemporaryDirectory() as home:
+        port = free_port()
+        server = start_service(Path(home), port)
+        base = f"http://127.0.0.1:{port}"
+        headers, hammering, reader = ({"X-API-Key": new_key(Path(home))} for _ in range(3))
+        stop = threading.Event()
+        tallies = {name: Tally() for name in ("anonymous renders", "geometry 10 cm", "reads (params)",
+                                              "one key hammering")}
+        try:
+            with httpx.Client(base_url=base, headers=headers, timeout=300) as http:
+                yarn = http.get("/yarns", params={"name": "cotton1"}).json()["items"][0]["id"]
+                idle = one_fit(http, "idle")
+
+            def client(name, request, pause):
+                with httpx.Client(base_url=base, timeout=300) as http:
+                    i = 0
+                    while not stop.is_set():
+                        t0 = time.perf_counter()
+                        try:
+                            code = request(http, i)
+                        except httpx.HTTPError:
+                            code = 0
+                        tallies[name].add(code, time.perf_counter() - t0)
+                        i += 1
+                        stop.wait(pause)
+
+            def render(http, i):
+                return http.get(f"/yarns/{yarn}/preview.png", params={"width": 512, "height": 512,
+                                                                       "spp": 64, "seed": i}).status_code
+
+            def geometry(http, i):
+                with http.stream("GET", f"/yarns/{yarn}/geometry",
+                                 params={"length": 10, "seed": i, "format": "bcc"}) as r:
+                    for _ in r.iter_raw(1 << 20):
+                        pass
+                    return r.status_code
+
+            def hammer(http, i):
+                return http.get("/yarns", params={"limit": 1}, headers=hammering).status_code
+
+            threads = [threading.Thread(target=client, args=a, daemon=True) for a in (
+                ("anonymous renders", render, 0.2), ("geometry 10 cm", geometry, 0.0),
+                ("reads (params)", lambda h, i: h.get(f"/yarns/{yarn}/params", headers=reader).status_code,
+                 0.15),
+                ("one key hammering", hammer, 0.0))]
+            for t in threads:
+                t.start()
+            fits = []
+            deadline = time.perf_counter() + seconds
+            with httpx.Client(base_url=base, headers=headers, timeout=300) as http:
+                while time.perf_counter() < deadline or not fits:
+                    fits.append(one_fit(http, f"loaded {len(fits)}"))
+            stop.set()
+            for t in threads:
+                t.join(300)
+        finally:
+            os.killpg(server.pid, 15)
+            server.wait(60)
+    load = os.getloadavg()[0]
+    print(f"mixed load for {seconds:g} s ({os.cpu_count()} cores, load average {load:.1f})")
+    print(f"fit of {FIT_SAMPLE.name}, idle service:  queue wait {idle[0]:.1f} s, done in {idle[1]:.1f} s "
+          f"({idle[2]})")
+    for i, (wait, total, state) in enumerate(fits):
+        print(f"fit {i + 1} under load:            queue wait {wait:.1f} s, done in {total:.1f} s ({state})")
+    print(f"{'client':<28} {'reqs':>6}")
+    for name, tally in tallies.items():
+        print(tally.line(name))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rate", type=float, default=200.0, help="requests per second (default 200)")
@@ -153,7 +296,10 @@ def main() -> None:
     ap.add_argument("--yarn", default="preset-cotton1")
     ap.add_argument("--database-url", default=None)
     ap.add_argument("--client", choices=("wrk", "python"), default="wrk" if shutil.which("wrk") else "python")
+    ap.add_argument("--mixed", action="store_true", help="the mixed run of the whole service (see above)")
     args = ap.parse_args()
+    if args.mixed:
+        return mixed(args.seconds)
 
     with tempfile.TemporaryDirectory() as home:
         port = free_port()
