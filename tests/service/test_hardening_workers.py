@@ -57,8 +57,8 @@ def test_a_fit_runs_while_renders_render(tmp_path):
                     return "fit ended"
                 if state != "running":
                     return None
-                rendering = [s for s in range(RENDERS) if http.get(
-                    url, params={**RENDER, "seed": s}).json().get("state") == "rendering"]
+                answers = [http.get(url, params={**RENDER, "seed": s}) for s in range(RENDERS)]
+                rendering = [r for r in answers if r.status_code == 202 and r.json()["state"] == "rendering"]
                 running = http.get(f"/fits/{job['id']}").json()["state"] == "running"
                 return "concurrent" if rendering and running else None
 
