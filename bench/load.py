@@ -19,7 +19,9 @@ preview renders, 10 cm geometry streams, reads of a yarn's parameters, one API k
 hammering ``GET /yarns`` as fast as it can (the others have keys of their own, the renders
 and geometry none), and fits of a real 1 cm sample posted one
 after another. It prints each fit's wait in the queue (post to running) and its time to
-finish, against the same fit on the idle service first, and what every other client got::
+finish, against the same fit on the idle service first, and what every other client got.
+Before the load it posts a gzip bomb (2 MB that unpack to 2 GB) and prints how long the
+refusal took and the API process's peak resident memory before and after::
 
     .venv/bin/python bench/load.py --mixed [--seconds 60]
 """
@@ -198,6 +200,31 @@ def one_fit(http: httpx.Client, note: str) -> tuple[float, float, str]:
         time.sleep(0.1)
 
 
+def gzip_bomb(unpacked_mb: int) -> bytes:
+    """``unpacked_mb`` gzip members of one megabyte of newlines each (a valid gzip file)."""
+    import gzip
+
+    return gzip.compress(b"\n" * (1 << 20), 9) * unpacked_mb
+
+
+def api_pid(serve_pid: int) -> int:
+    """The uvicorn child of ``yarnfit serve``."""
+    for child in Path(f"/proc/{serve_pid}/task/{serve_pid}/children").read_text().split():
+        if b"uvicorn" in Path(f"/proc/{child}/cmdline").read_bytes():
+            return int(child)
+    raise SystemExit("no API process under yarnfit serve")
+
+
+def bomb(http: httpx.Client, pid: int) -> str:
+    data = gzip_bomb(2048)
+    before = peak_rss_mb(pid)
+    t0 = time.perf_counter()
+    r = http.post("/fits", files=[("fibers", ("bomb.txt.gz", data))])
+    took = time.perf_counter() - t0
+    return (f"gzip bomb {len(data) / 1e6:.1f} MB -> 2048 MiB: {r.status_code} in {took:.2f} s; API peak RSS "
+            f"{before:.0f} MB before, {peak_rss_mb(pid):.0f} MB after ({r.json()['error']['message']})")
+
+
 class Tally:
     """Status codes and latencies of one kind of client."""
 
@@ -230,6 +257,7 @@ def mixed(seconds: float) -> None:
         try:
             with httpx.Client(base_url=base, headers=headers, timeout=300) as http:
                 yarn = http.get("/yarns", params={"name": "cotton1"}).json()["items"][0]["id"]
+                refused = bomb(http, api_pid(server.pid))
                 idle = one_fit(http, "idle")
 
             def client(name, request, pause):
@@ -267,18 +295,22 @@ def mixed(seconds: float) -> None:
             for t in threads:
                 t.start()
             fits = []
-            deadline = time.perf_counter() + seconds
+            began = time.perf_counter()
+            deadline = began + seconds
             with httpx.Client(base_url=base, headers=headers, timeout=300) as http:
                 while time.perf_counter() < deadline or not fits:
                     fits.append(one_fit(http, f"loaded {len(fits)}"))
             stop.set()
+            ran = time.perf_counter() - began
             for t in threads:
                 t.join(300)
         finally:
             os.killpg(server.pid, 15)
             server.wait(60)
     load = os.getloadavg()[0]
-    print(f"mixed load for {seconds:g} s ({os.cpu_count()} cores, load average {load:.1f})")
+    print(f"mixed load for {ran:.0f} s, until the last fit ended ({os.cpu_count()} cores, "
+          f"load average {load:.1f})")
+    print(refused)
     print(f"fit of {FIT_SAMPLE.name}, idle service:  queue wait {idle[0]:.1f} s, done in {idle[1]:.1f} s "
           f"({idle[2]})")
     for i, (wait, total, state) in enumerate(fits):

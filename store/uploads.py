@@ -23,8 +23,9 @@ from core.model import MAX_PLIES
 __all__ = ["UploadLimits", "UploadRefused", "read_upload", "check_ply_centers", "MIN_CENTER_VERTICES",
            "CENTERS_APART_CM"]
 
-#: A tracked ply centre needs this many vertices for its helix fit (Sec. 4.1: the centre line
-#: is a helix of three unknowns fitted by least squares; fewer points leave it undetermined).
+#: A tracked ply centre needs this many vertices for its helix fit (Eq. 5 by least squares,
+#: :func:`core.fit.plies.fit_ply_helix`: seven unknowns, radius, wavenumber, phase and the
+#: axis's offset and tilt; 8 vertices, 16 residuals, determine them even for one ply).
 MIN_CENTER_VERTICES = 8
 #: Two ply centres closer than this all along (a tenth of a micrometre) are the same curve.
 CENTERS_APART_CM = 1e-5

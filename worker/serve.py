@@ -35,12 +35,13 @@ _STOP_TIMEOUT_S = 20.0
 def register(subparsers) -> None:
     """Add the ``serve`` command to the ``yarnfit`` command line."""
     parser = subparsers.add_parser(
-        "serve", help="run the web service (API and a fit worker)",
-        description="Run the yarnfit service: migrate the database, start the HTTP API and a "
-                    "fit worker process, print the URL. With no configuration everything is kept "
+        "serve", help="run the web service (API, a fit worker and a render worker)",
+        description="Run the yarnfit service: migrate the database, start the HTTP API, a "
+                    "fit worker and a render worker process, print the URL. With no configuration "
+                    "everything is kept "
                     "under $YARNFIT_HOME (default ~/.yarnfit: SQLite database, embedded queue, "
                     "uploads); DATABASE_URL and REDIS_URL select PostgreSQL and Redis instead. "
-                    "Ctrl-C stops both processes.",
+                    "Ctrl-C stops them all.",
     )
     parser.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
     parser.add_argument("--port", type=int, default=8000, help="port to listen on (default 8000)")
