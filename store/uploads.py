@@ -2,10 +2,11 @@
 
 :func:`read_upload` parses a stored file with the core reader (the format its
 original name gives, else the one its content shows), unpacking gzip up to
-:attr:`UploadLimits.max_unpacked_bytes`, and refuses what no fit can use: no
-curves, non-finite coordinates, more curves or vertices than the limits, or
-fibers too short to carry the fit's statistics. :func:`check_ply_centers`
-refuses tracked ply centres that contradict each other or the ply count.
+:attr:`UploadLimits.max_unpacked_bytes`, and refuses no curves, non-finite
+coordinates and more curves or vertices than the limits (so no file costs a
+worker more than the limits allow). At upload the API also refuses fibers too
+short to carry a fit (:func:`check_fibers`) and tracked ply centres that
+contradict each other or the ply count (:func:`check_ply_centers`).
 Every refusal is an :class:`UploadRefused` whose message names the file.
 """
 
@@ -20,8 +21,8 @@ from core.curves import Curves
 from core.errors import FormatError
 from core.model import MAX_PLIES
 
-__all__ = ["UploadLimits", "UploadRefused", "read_upload", "check_ply_centers", "MIN_CENTER_VERTICES",
-           "CENTERS_APART_CM"]
+__all__ = ["UploadLimits", "UploadRefused", "read_upload", "check_fibers", "check_ply_centers",
+           "MIN_CENTER_VERTICES", "CENTERS_APART_CM"]
 
 #: A tracked ply centre needs this many vertices for its helix fit (Eq. 5 by least squares,
 #: :func:`core.fit.plies.fit_ply_helix`: seven unknowns, radius, wavenumber, phase and the
@@ -53,11 +54,9 @@ class UploadLimits:
         return cls(**{f: getattr(settings, f) for f in cls.__dataclass_fields__})
 
 
-def read_upload(path: Path, original_name: str, where: str, limits: UploadLimits,
-                role: str = "fibers") -> Curves:
-    """The curves of uploaded file ``path``; ``where`` names it in messages (e.g.
-    ``"fibers[0] ('a.txt')"``). Fiber files must have a median curve of at least
-    ``min_curve_vertices`` vertices; ply-centre files are checked by :func:`check_ply_centers`."""
+def read_upload(path: Path, original_name: str, where: str, limits: UploadLimits) -> Curves:
+    """The curves of uploaded file ``path``, within the limits that bound the cost of reading
+    and fitting it; ``where`` names it in messages (e.g. ``"fibers[0] ('a.txt')"``)."""
     from core.formats import format_for_path, read_curves
     from core.formats._io import TooLarge
 
@@ -79,12 +78,17 @@ def read_upload(path: Path, original_name: str, where: str, limits: UploadLimits
                             f"max_upload_vertices = {limits.max_upload_vertices}", 413)
     if not np.isfinite(curves.points).all():
         raise UploadRefused(f"{where}: the file has non-finite coordinates")
+    return curves
+
+
+def check_fibers(curves: Curves, where: str, limits: UploadLimits) -> None:
+    """Refuse at upload a fiber file whose median curve has fewer than ``min_curve_vertices``
+    vertices: curves that short carry no twist or migration (Eqs. 2-3) to fit."""
     median = float(np.median(curves.counts))
-    if role == "fibers" and median < limits.min_curve_vertices:
+    if median < limits.min_curve_vertices:
         raise UploadRefused(f"{where}: half the curves have fewer than {limits.min_curve_vertices} "
                             f"vertices (median {median:g}); curves that short carry no fiber twist "
                             "or migration to fit (the limit min_curve_vertices)")
-    return curves
 
 
 def check_ply_centers(n_fiber_files: int, centers: list[Curves], plies: int | None) -> None:

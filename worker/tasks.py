@@ -96,7 +96,7 @@ def load_samples(engine: Engine, blobs: BlobStore, job_id: str,
     def read(upload: Upload) -> Curves:
         try:
             return read_upload(blobs.path(upload.blob_key), upload.original_name,
-                               upload.original_name, limits, upload.role)
+                               upload.original_name, limits)
         except (FileNotFoundError, KeyError) as exc:
             raise FitError(f"uploaded file {upload.original_name!r} is no longer stored") from exc
 

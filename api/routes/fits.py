@@ -25,7 +25,7 @@ from core.curves import Curves
 from core.model import MAX_PLIES
 from store.blobs import BlobStore, BlobTooLarge
 from store.models import FitJob, Upload
-from store.uploads import UploadLimits, UploadRefused, check_ply_centers, read_upload
+from store.uploads import UploadLimits, UploadRefused, check_fibers, check_ply_centers, read_upload
 
 __all__ = ["router", "job_out"]
 
@@ -63,7 +63,9 @@ def _stage(blobs: BlobStore, files: list[UploadFile], role: str, budget: list[in
         if st.size == 0:
             raise ApiError(422, "bad_file", f"{where}: the file is empty", role)
         try:
-            curves.append(read_upload(st.path, name, where, limits, role))
+            curves.append(read_upload(st.path, name, where, limits))
+            if role == "fibers":
+                check_fibers(curves[-1], where, limits)
         except UploadRefused as exc:
             code = "too_large" if exc.status == 413 else "bad_file"
             raise ApiError(exc.status, code, str(exc), role) from None
