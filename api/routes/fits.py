@@ -48,7 +48,8 @@ def job_out(job: FitJob) -> JobOut:
 def _stage(blobs: BlobStore, files: list[UploadFile], role: str, budget: list[int],
            limits: UploadLimits, staged: list) -> list[Curves]:
     """Stage and check each file of ``role``; appends ``(role, position, name, Staged)`` to
-    ``staged`` as it goes (so the caller can discard them) and returns the curves read."""
+    ``staged`` as it goes (so the caller can discard them). Returns the ply-centre curves
+    read (for :func:`store.uploads.check_ply_centers`); fiber curves are not kept."""
     curves = []
     for position, f in enumerate(files):
         name = (f.filename or "").replace("\x00", "")[:255] or f"{role}-{position}"
@@ -63,9 +64,11 @@ def _stage(blobs: BlobStore, files: list[UploadFile], role: str, budget: list[in
         if st.size == 0:
             raise ApiError(422, "bad_file", f"{where}: the file is empty", role)
         try:
-            curves.append(read_upload(st.path, name, where, limits))
+            read = read_upload(st.path, name, where, limits)
             if role == "fibers":
-                check_fibers(curves[-1], where, limits)
+                check_fibers(read, where, limits)  # and let it go: only centres are kept
+            else:
+                curves.append(read)
         except UploadRefused as exc:
             code = "too_large" if exc.status == 413 else "bad_file"
             raise ApiError(exc.status, code, str(exc), role) from None
@@ -109,12 +112,11 @@ def create_fit(
     staged: list = []
     try:
         _stage(blobs, fibers, "fibers", budget, limits, staged)
-        centers = _stage(blobs, ply_centers, "ply_centers", budget, limits, staged)
         try:
-            check_ply_centers(len(fibers), centers, plies)
+            check_ply_centers(len(fibers), _stage(blobs, ply_centers, "ply_centers", budget, limits,
+                                                  staged), plies)
         except UploadRefused as exc:
             raise ApiError(422, "bad_file", str(exc), "ply_centers") from None
-        del centers
         return _queue(session, settings, blobs, key, response, staged, {
             "plies": plies, "c_min": c_min, "c_max": c_max, "name": name, "material": material,
             "notes": notes})

@@ -102,10 +102,12 @@ def _check_budget(request: Request, options: dict) -> None:
                        f"{settings.anon_preview_max_length} cm", "length")
 
 
-def _take_render(request: Request, session, anonymous: bool) -> None:
-    """Count one new render against an anonymous caller's quota and the queue cap."""
+def _take_render(request: Request, session, anonymous: bool, options: dict) -> None:
+    """Refuse a new render an anonymous caller may not have (size, queue cap, quota), else
+    count it against the caller's quota."""
     if not anonymous:
         return
+    _check_budget(request, options)
     settings = request.app.state.settings
     waiting = session.scalar(select(func.count()).select_from(Preview)
                              .where(Preview.state.in_(("queued", "rendering"))))
@@ -153,8 +155,6 @@ def get_preview(
         raise ApiError(404, "not_found", f"no yarn with id {yarn_id!r}", "yarn_id")
     options = {"width": width, "height": height, "spp": spp, "length": length, "seed": seed}
     anonymous = key is None
-    if anonymous:
-        _check_budget(request, options)
     try:
         cache_key = preview_cache_key(stored_params(yarn.params), **options)
     except ParameterError as exc:
@@ -167,7 +167,7 @@ def get_preview(
 
     row = session.get(Preview, cache_key)
     if row is None:
-        _take_render(request, session, anonymous)
+        _take_render(request, session, anonymous, options)
         created = _create(session, Preview(cache_key=cache_key, yarn_id=yarn.id, params=yarn.params,
                                            options=options, width=width, height=height, spp=spp))
         if created:
@@ -186,7 +186,7 @@ def get_preview(
     if row.state == "failed":
         if not row.retryable:
             raise ApiError(422, "render_failed", f"the preview cannot be rendered: {row.error}")
-        _take_render(request, session, anonymous)
+        _take_render(request, session, anonymous, options)
         if _requeue(session, cache_key, and_(Preview.state == "failed", Preview.retryable.is_(True))):
             _enqueue(request, cache_key)
         return _pending("queued")
