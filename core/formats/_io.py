@@ -69,7 +69,11 @@ def _load_stream(fh, name: str, max_bytes: int | None) -> Source:
     if head == GZIP_MAGIC:
         data = _gunzip(_chunks(fh, head), name, max_bytes)
     else:
-        data = head + fh.read(limit - len(head) + 1 if limit >= 0 else -1)
+        if fh.seekable():  # read it in one piece rather than copy it onto the two bytes read
+            fh.seek(-len(head), io.SEEK_CUR)
+            data = fh.read(limit + 1 if limit >= 0 else -1)
+        else:
+            data = head + fh.read(limit - len(head) + 1 if limit >= 0 else -1)
         if max_bytes is not None and len(data) > max_bytes:
             raise TooLarge(name, max_bytes)
     if not data.strip():
