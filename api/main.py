@@ -6,9 +6,13 @@ from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
 
+from api.docs_ui import install_docs
 from api.errors import install_error_handlers
+from api.head import HeadAsGet
 from api.limits import LimitsMiddleware
+from api.ratelimit import make_limiter
 from api.routes import dashboard, fits, health, previews, sketch, yarns
+from api.sweeper import Sweeper, sweep_orphans
 from store.blobs import BlobStore
 from store.db import make_engine, make_sessionmaker, session_scope
 from store.presets import seed_presets
@@ -30,18 +34,25 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or get_settings()
     engine = make_engine(settings.database_url)
 
+    blobs = BlobStore(settings.blob_dir)
+
     @asynccontextmanager
     async def lifespan(app: FastAPI):
         with session_scope(engine) as session:
             seed_presets(session)
+        sweep_orphans(engine, blobs, settings.orphan_grace_s)
+        sweeper = Sweeper(engine, blobs, settings.orphan_grace_s, settings.orphan_sweep_interval_s).start()
         yield
+        sweeper.stop()
         engine.dispose()
 
-    app = FastAPI(title="yarnfit", version="0.1.0", description=DESCRIPTION, lifespan=lifespan)
+    app = FastAPI(title="yarnfit", version="0.1.0", description=DESCRIPTION, lifespan=lifespan,
+                  docs_url=None, redoc_url=None)
     app.state.settings = settings
     app.state.engine = engine
     app.state.sessionmaker = make_sessionmaker(engine)
-    app.state.blobs = BlobStore(settings.blob_dir)
+    app.state.blobs = blobs
+    app.state.render_quota = make_limiter(settings.anon_renders_per_hour, 3600.0, settings, "renders")
     install_error_handlers(app)
     app.include_router(fits.router)
     app.include_router(yarns.router)
@@ -49,7 +60,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(sketch.router)
     app.include_router(health.router)
     app.include_router(dashboard.router)
-    app.add_middleware(LimitsMiddleware, settings=settings)
+    install_docs(app)
+    app.add_middleware(LimitsMiddleware, settings=settings, engine=engine)
+    app.add_middleware(HeadAsGet)
     return app
 
 

@@ -45,9 +45,27 @@ class Settings(BaseSettings):
     blob_dir: Path | None = Field(default=None, validation_alias=AliasChoices("BLOB_DIR"))
 
     max_upload_bytes: int = Field(default=200 * 1024 * 1024, gt=0)
+    max_unpacked_bytes: int = Field(default=256 * 1024 * 1024, gt=0,
+                                    description="an upload's size after gunzipping")
+    max_upload_curves: int = Field(default=200_000, gt=0, description="curves per uploaded file")
+    max_upload_vertices: int = Field(default=20_000_000, gt=0, description="vertices per uploaded file")
+    min_curve_vertices: int = Field(default=8, ge=2,
+                                    description="the median fiber curve of an upload has at least these")
+    orphan_grace_s: float = Field(default=3600.0, ge=0.0,
+                                  description="age before a staged file or unreferenced blob is swept")
+    orphan_sweep_interval_s: float = Field(default=600.0, gt=0.0,
+                                           description="how often the API sweeps orphaned blobs")
     max_geometry_length: float = Field(default=1000.0, gt=0.0, description="cm (10 m)")
     max_geometry_vertices: int = Field(default=50_000_000, gt=0)
     rate_limit_per_minute: int = Field(default=600, ge=0, description="per key or IP; 0 = off")
+    anon_preview_max_pixels: int = Field(default=512 * 512, gt=0,
+                                         description="width x height of a preview asked without a key")
+    anon_preview_max_spp: int = Field(default=64, gt=0, description="samples per pixel without a key")
+    anon_preview_max_length: float = Field(default=5.0, gt=0.0, description="cm shown without a key")
+    anon_renders_per_hour: int = Field(
+        default=30, ge=0, description="new preview renders per client address without a key; 0 = off")
+    max_queued_renders: int = Field(
+        default=100, gt=0, description="renders waiting beyond which a request without a key is refused")
     job_time_limit_s: int = Field(default=1800, gt=0)
     lease_seconds: int = Field(default=60, gt=0)
     sweep_interval_s: float = Field(

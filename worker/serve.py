@@ -1,9 +1,10 @@
 """``yarnfit serve``: the whole service from one command.
 
 Brings the database to the newest schema (``alembic upgrade head``), then
-starts two processes: the API (uvicorn, ``api.main:app``) and a Celery worker
-(``worker.celery_app``), prints the URL once the API answers, and stops both
-on Ctrl-C or SIGTERM (and stops the other when one of them dies).
+starts three processes: the API (uvicorn, ``api.main:app``), a Celery worker
+for fits and one for preview renders (``worker.celery_app``, each on its own
+queue, so a fit never waits behind renders), prints the URL once the API
+answers, and stops them all on Ctrl-C or SIGTERM (and the others when one dies).
 
 With no configuration everything lives under ``YARNFIT_HOME`` (default
 ``~/.yarnfit``): the SQLite database, the embedded broker and the uploaded
@@ -32,12 +33,13 @@ _STOP_TIMEOUT_S = 20.0
 def register(subparsers) -> None:
     """Add the ``serve`` command to the ``yarnfit`` command line."""
     parser = subparsers.add_parser(
-        "serve", help="run the web service (API and a fit worker)",
-        description="Run the yarnfit service: migrate the database, start the HTTP API and a "
-                    "fit worker process, print the URL. With no configuration everything is kept "
+        "serve", help="run the web service (API, a fit worker and a render worker)",
+        description="Run the yarnfit service: migrate the database, start the HTTP API, a "
+                    "fit worker and a render worker process, print the URL. With no configuration "
+                    "everything is kept "
                     "under $YARNFIT_HOME (default ~/.yarnfit: SQLite database, embedded queue, "
                     "uploads); DATABASE_URL and REDIS_URL select PostgreSQL and Redis instead. "
-                    "Ctrl-C stops both processes.",
+                    "Ctrl-C stops them all.",
     )
     parser.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
     parser.add_argument("--port", type=int, default=8000, help="port to listen on (default 8000)")
@@ -110,7 +112,7 @@ def run(args: argparse.Namespace) -> int:
     from store.migrate import upgrade
     from store.settings import get_settings
     from worker.app import app_for
-    from worker.broker import is_embedded_broker, prepare_embedded_broker
+    from worker.broker import FIT_QUEUE, RENDER_QUEUE, is_embedded_broker, prepare_embedded_broker
 
     settings = get_settings()
     if args.concurrency < 1:
@@ -128,10 +130,12 @@ def run(args: argparse.Namespace) -> int:
     env = dict(os.environ, YARNFIT_HOME=str(settings.home), PYTHONUNBUFFERED="1")
     api = _start([sys.executable, "-m", "uvicorn", "api.main:app", "--host", args.host,
                   "--port", str(args.port), "--log-level", "warning", "--no-access-log"], env)
-    worker = _start([sys.executable, "-m", "celery", "--quiet", "-A", "worker.celery_app", "worker",
-                     "--concurrency", str(args.concurrency), "--loglevel", "warning",
-                     "-n", f"yarnfit-{os.getpid()}@%h", "--without-gossip", "--without-mingle"], env)
-    children = [api, worker]
+    workers = [_start([sys.executable, "-m", "celery", "--quiet", "-A", "worker.celery_app", "worker",
+                       "-Q", queue, "--concurrency", str(n), "--loglevel", "warning",
+                       "-n", f"yarnfit-{role}-{os.getpid()}@%h", "--without-gossip", "--without-mingle"],
+                      env)
+               for role, queue, n in (("fits", FIT_QUEUE, args.concurrency), ("renders", RENDER_QUEUE, 1))]
+    children = [api, *workers]
 
     def on_term(_signum, _frame):
         raise KeyboardInterrupt
