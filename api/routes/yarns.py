@@ -170,18 +170,20 @@ def get_geometry(
     length: Annotated[float, Query(gt=0, le=1e5, description="sample length along z, cm")] = 1.0,
     spacing: Annotated[float, Query(gt=1e-5, le=10.0, description="vertex spacing along z, cm")] = 0.01,
     seed: Annotated[int, Query(ge=0, le=2**32 - 1)] = 1,
-    format: Annotated[str, Query(max_length=20, description="bcc, txt, obj, ply or mitsuba")] = "bcc",
+    format: Annotated[str, Query(max_length=20,
+                                 description="bcc, txt, obj, ply, mitsuba, usd (OpenUSD BasisCurves, "
+                                             ".usdc) or usda (the same as text)")] = "bcc",
     if_none_match: Annotated[str | None, Header()] = None,
 ) -> Response:
-    from core import formats
+    from core.export import FORMATS, export
     from core.generate import plan_yarn, vertex_bound
 
     yarn = _get_yarn(session, yarn_id)
     params, name = YarnParams.model_validate(yarn.params), yarn.name
     session.close()  # no database connection is held while the geometry streams
-    if format not in formats.FORMATS:
+    if format not in FORMATS:
         raise ApiError(422, "invalid", f"format: unknown geometry format {format!r}; the formats are "
-                       f"{', '.join(formats.FORMATS)}", "format")
+                       f"{', '.join(FORMATS)}", "format")
     if length > settings.max_geometry_length:
         raise ApiError(413, "too_large", f"length: {length} cm is longer than the limit of "
                        f"{settings.max_geometry_length} cm", "length")
@@ -190,7 +192,7 @@ def get_geometry(
     except ValidationError as exc:
         raise ApiError(422, "invalid", validation_message(exc)) from None
     tag = hashlib.sha256(json.dumps(
-        [params.model_dump(), length, spacing, seed, format, _generator_version()], sort_keys=True
+        [params.model_dump(), length, spacing, seed, format, yarn_id, _generator_version()], sort_keys=True
     ).encode()).hexdigest()[:32]
     etag = f'"{tag}"'
     headers = {"ETag": etag, "Cache-Control": "public, max-age=0, must-revalidate"}
@@ -206,11 +208,8 @@ def get_geometry(
         plan = plan_yarn(params, sample, seed, max_vertices=settings.max_geometry_vertices)
     except ParameterError as exc:  # parameters the generator cannot realise on this sample
         raise ApiError(422, "invalid", str(exc)) from None
-    stream = plan.stream(max_points=1 << 16)
-    size = formats.stream_size(stream, format)
-    if size is not None:
-        headers["Content-Length"] = str(size)
-    filename = f"{_safe(name)}_{length:g}cm{formats.EXTENSIONS[format]}"
-    headers["Content-Disposition"] = f'attachment; filename="{filename}"'
-    return StreamingResponse(formats.iter_stream_bytes(stream, format), headers=headers,
-                             media_type=formats.MEDIA_TYPES.get(format, "application/octet-stream"))
+    file = export(plan, format, yarn_ids=yarn_id)
+    if file.size is not None:
+        headers["Content-Length"] = str(file.size)
+    headers["Content-Disposition"] = f'attachment; filename="{_safe(name)}_{length:g}cm{file.extension}"'
+    return StreamingResponse(iter(file), headers=headers, media_type=file.media_type)

@@ -7,7 +7,7 @@ import sys
 
 from pydantic import ValidationError
 
-from core.cli.output import add_output_arguments, write_geometry
+from core.cli.output import add_output_arguments, default_yarn_id, output_format, write_geometry
 from core.errors import ParameterError
 from core.model import Sample
 from core.params_io import load_params, validation_message
@@ -29,13 +29,14 @@ def _sample(args: argparse.Namespace, file_sample: Sample | None) -> Sample:
 
 
 def run_generate(args: argparse.Namespace) -> int:
+    from core.export import export
     from core.generate import plan_yarn
 
     params, file_sample = load_params(args.params)
     sample = _sample(args, file_sample)
+    fmt = output_format(args, "txt")
     plan = plan_yarn(params, sample, seed=args.seed, perturb=args.perturb)
-    fmt, written = write_geometry(args, plan.stream(), ply=plan.ply, kind=plan.kind,
-                                  default_format="txt", desc="generate")
+    written = write_geometry(args, export(plan, fmt, yarn_ids=default_yarn_id(args)), "generate")
     if args.output != "-" and not args.quiet:
         print(f"{args.output}: {len(plan.counts)} curves, {plan.n_points} vertices, {written} bytes "
               f"({fmt})", file=sys.stderr)

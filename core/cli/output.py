@@ -1,58 +1,58 @@
-"""Writing streamed geometry from a command: format choice, progress bar, the summary line."""
+"""Writing geometry from a command: format choice, progress bar, the summary line."""
 
 from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Iterator
 
-import numpy as np
-
-from core.curves import CurveStream
-
-__all__ = ["write_geometry", "add_output_arguments"]
+__all__ = ["write_geometry", "add_output_arguments", "default_yarn_id"]
 
 BAR_MIN_POINTS = 1_000_000  # show a progress bar on a terminal from this many vertices
 BAR_ALWAYS_POINTS = 50_000_000  # and from this many even when stderr is not a terminal
 
 
 def add_output_arguments(p: argparse.ArgumentParser, default_format: str) -> None:
-    """``-o/--output``, ``--format`` and ``-q/--quiet`` of a command that writes curves."""
+    """``-o/--output``, ``--format``, ``--yarn-id`` and ``-q/--quiet`` of a command that writes curves."""
     p.add_argument("-o", "--output", required=True, metavar="OUT",
                    help="output file ('.gz' compresses), or - for standard output")
-    p.add_argument("--format", choices=("txt", "bcc", "obj", "ply", "mitsuba"),
-                   help=f"curve format (default: from OUT's extension, else {default_format})")
+    p.add_argument("--format", metavar="FMT",
+                   help=f"txt, bcc, obj, ply, mitsuba, usd (OpenUSD BasisCurves, .usdc) or usda (the "
+                        f"same as text) (default: from OUT's extension, else {default_format})")
+    p.add_argument("--yarn-id", metavar="ID",
+                   help="the yarn id USD files give every fiber (default: the preset's name or the "
+                        "parameter file's stem)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary line")
 
 
-def _with_progress(stream: CurveStream, desc: str) -> CurveStream:
-    from tqdm import tqdm
+def default_yarn_id(args: argparse.Namespace) -> str:
+    """``--yarn-id``, else the name of PARAMS (a preset name, or a file's name without extension)."""
+    from pathlib import Path
 
-    def chunks() -> Iterator[np.ndarray]:
-        with tqdm(total=stream.n_points, unit="vtx", unit_scale=True, file=sys.stderr,
-                  desc=desc, leave=False) as bar:
-            for block in stream.chunks():
-                yield block
-                bar.update(len(block))
-
-    return CurveStream(stream.counts, chunks, stream.closed)
+    return args.yarn_id or Path(args.params).name.split(".")[0]
 
 
-def write_geometry(args: argparse.Namespace, stream: CurveStream, *, ply: np.ndarray,
-                   kind: np.ndarray, default_format: str, desc: str) -> tuple[str, int]:
-    """Write ``stream`` where ``args.output`` says, in ``args.format``; returns (format, bytes).
+def output_format(args: argparse.Namespace, default_format: str) -> str:
+    """``--format``, else the format OUT's extension names, else ``default_format``."""
+    from core.errors import ParameterError
+    from core.export import FORMATS, format_for_path
+
+    if args.format is not None and args.format not in FORMATS:
+        raise ParameterError(f"--format: unknown format {args.format!r} (known: {', '.join(FORMATS)})")
+    return args.format or (None if args.output == "-" else format_for_path(args.output)) or default_format
+
+
+def write_geometry(args: argparse.Namespace, file, desc: str) -> int:
+    """Write ``file`` (a :class:`core.export.GeometryFile`) where ``args.output`` says; return the bytes.
 
     A progress bar goes to stderr for large outputs (always from
     :data:`BAR_ALWAYS_POINTS` vertices, on a terminal from :data:`BAR_MIN_POINTS`)
-    unless ``args.quiet``. PLY files also carry each curve's ply and kind.
+    unless ``args.quiet``.
     """
-    from core import formats
+    n = file.n_points
+    dest = sys.stdout.buffer if args.output == "-" else args.output
+    if args.quiet or not (n >= BAR_ALWAYS_POINTS or (n >= BAR_MIN_POINTS and sys.stderr.isatty())):
+        return file.write(dest)
+    from tqdm import tqdm
 
-    to_stdout = args.output == "-"
-    fmt = args.format or (None if to_stdout else formats.format_for_path(args.output)) or default_format
-    n = stream.n_points
-    if not args.quiet and (n >= BAR_ALWAYS_POINTS or (n >= BAR_MIN_POINTS and sys.stderr.isatty())):
-        stream = _with_progress(stream, desc)
-    opts = {"ply": ply, "kind": kind} if fmt == "ply" else {}
-    written = formats.write_stream(sys.stdout.buffer if to_stdout else args.output, stream, fmt, **opts)
-    return fmt, written
+    with tqdm(total=n, unit="vtx", unit_scale=True, file=sys.stderr, desc=desc, leave=False) as bar:
+        return file.write(dest, progress=bar.update)

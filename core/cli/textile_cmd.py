@@ -5,20 +5,21 @@ from __future__ import annotations
 import argparse
 import sys
 
-from core.cli.output import add_output_arguments, write_geometry
+from core.cli.output import add_output_arguments, default_yarn_id, output_format, write_geometry
 
 __all__ = ["register", "run_textile"]
 
 def run_textile(args: argparse.Namespace) -> int:
+    from core.export import export
     from core.params_io import load_params
     from core.textile import load_centre_curves, plan_textile
 
     params, _ = load_params(args.params)
+    fmt = output_format(args, "bcc")
     curves = load_centre_curves(args.curves, args.spacing)
     plan = plan_textile(curves, params, spacing=args.spacing, seed=args.seed, scale=args.scale,
                         perturb=args.perturb)
-    fmt, written = write_geometry(args, plan.stream(), ply=plan.ply, kind=plan.kind,
-                                  default_format="bcc", desc="textile")
+    written = write_geometry(args, export(plan, fmt, yarn_ids=default_yarn_id(args)), "textile")
     if args.output != "-" and not args.quiet:
         print(f"{args.output}: {len(plan.centre)} yarn curves ({plan.centre.total_length:.6g} cm of yarn), "
               f"{len(plan)} fibers, {plan.n_points} vertices, {written} bytes ({fmt})", file=sys.stderr)

@@ -46,6 +46,7 @@ from pydantic import ValidationError
 
 from core.curves import Curves, CurveStream
 from core.errors import FormatError, ParameterError
+from core.export import fiber_kinds
 from core.generate import YarnPlan, plan_yarn, vertex_bound
 from core.generate.random import MAX_SEED, check_seed, stream_key
 from core.generate.stream import DEFAULT_CHUNK, DEFAULT_MAX_VERTICES, IN_MEMORY_MAX_VERTICES
@@ -209,10 +210,11 @@ class TextilePlan:
     ----------
     textile : Textile
         The centre curves and settings.
-    counts, ply, kind, yarn : (F,) arrays
+    counts, ply, kind, fiber_kind, yarn : (F,) arrays
         Per fiber curve, in output order: vertex count, ply, kind
-        (:data:`~core.curves.REGULAR` / :data:`~core.curves.HAIR`) and the
-        centre curve it follows.
+        (:data:`~core.curves.REGULAR` / :data:`~core.curves.HAIR`), the
+        same with the regular fibers that carry a loop marked
+        :data:`core.export.LOOP`, and the centre curve it follows.
     yarn_offsets : (n + 1,) int64
         The first output vertex of each centre curve's yarn (running sum).
     fiber_offsets : (n + 1,) int64
@@ -223,6 +225,7 @@ class TextilePlan:
     counts: np.ndarray
     ply: np.ndarray
     kind: np.ndarray
+    fiber_kind: np.ndarray
     yarn: np.ndarray
     yarn_offsets: np.ndarray
     fiber_offsets: np.ndarray
@@ -343,17 +346,19 @@ def plan_textile(curves: Curves | CentreCurves, params: YarnParams, *, spacing: 
             f"populating {n} curves ({centre.total_length:.6g} cm of yarn) at spacing {spacing:g} would "
             f"make up to {bound:.3g} vertices, more than the limit of {max_vertices:.3g}; coarsen the "
             "spacing or populate fewer curves")
-    counts, ply, kind = [], [], []
+    counts, ply, kind, fiber_kind = [], [], [], []
     yarn_totals = np.zeros(n, np.int64)
     for c in range(n):
         plan = textile.yarn_plan(c)
         counts.append(plan.counts)
         ply.append(plan.ply)
         kind.append(plan.kind)
+        fiber_kind.append(fiber_kinds(plan))
         yarn_totals[c] = plan.n_points
     per_yarn = np.array([len(x) for x in counts], np.int64)
     return TextilePlan(
         textile, np.concatenate(counts), np.concatenate(ply), np.concatenate(kind),
+        np.concatenate(fiber_kind),
         np.repeat(np.arange(n, dtype=np.int32), per_yarn),
         np.concatenate([[0], np.cumsum(yarn_totals)]).astype(np.int64),
         np.concatenate([[0], np.cumsum(per_yarn)]).astype(np.int64))

@@ -1,0 +1,292 @@
+"""Fiber geometry to files: the one path from a yarn or a textile to the bytes of any format.
+
+``export(source, fmt, yarn_ids=..., **options)`` takes a straight yarn's plan
+(:func:`core.generate.plan_yarn`), a populated textile's plan
+(:func:`core.textile.plan_textile`) or curves in memory, and returns a
+:class:`GeometryFile`: its exact size where the format fixes it, its media
+type and extension, and its bytes, streamed (``iter``), written
+(``write``) or made part by part (``header``, ``part``, ``footer``: the
+parts of consecutive vertex ranges concatenate to the body, so work units
+computed apart, in other processes or on other machines, assemble into the
+same file). The command line (``yarnfit generate``, ``yarnfit textile``) and
+the service (``GET /yarns/{id}/geometry``) both write through it, so a file
+is the same bytes whichever made it.
+
+Every curve carries its ply, its kind (regular, hair, or loop: a regular
+fiber with at least one loop flyaway, Section 4.3), the centre curve it
+follows and the id of its yarn. PLY keeps ply and kind (regular / hair, as
+the fitter reads them), USD keeps all four (:mod:`core.formats.usd`).
+
+Formats (:data:`FORMATS`): those of :mod:`core.formats` plus ``usd``
+(crate binary ``.usdc``) and ``usda`` (USD text, for small geometry).
+Options: those of the curve format's writer (see :mod:`core.formats`), and
+for USD ``radius`` (fiber radius, cm; the width written is twice it, default
+:data:`core.formats.mitsuba.DEFAULT_RADIUS`) and ``up_axis`` (``"Y"``
+default, or ``"Z"``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from core import formats
+from core.curves import REGULAR, Curves
+from core.errors import FormatError
+
+__all__ = ["export", "GeometryFile", "Geometry", "geometry_of", "fiber_kinds", "format_for_path",
+           "FORMATS", "MEDIA_TYPES", "EXTENSIONS", "LOOP", "BLOCK_POINTS"]
+
+LOOP = 2   # a regular fiber with at least one loop flyaway (the kind codes 0 and 1 are core.curves')
+FORMATS = (*formats.FORMATS, "usd", "usda")
+MEDIA_TYPES = {**formats.MEDIA_TYPES, "usd": "application/octet-stream", "usda": "model/vnd.usda"}
+EXTENSIONS = {**formats.EXTENSIONS, "usd": ".usdc", "usda": ".usda"}
+BLOCK_POINTS = 1 << 18   # vertices generated and encoded at a time (3 MB of BCC, about 8 MB of text)
+_USD_OPTIONS = ("radius", "up_axis")
+
+
+def format_for_path(path) -> str | None:
+    """The format an output path names by its extension (``.gz`` ignored; ``.usd`` is crate USD), or None."""
+    name = str(path).lower().removesuffix(".gz")
+    if name.endswith((".usd", ".usdc")):
+        return "usd"
+    if name.endswith(".usda"):
+        return "usda"
+    return formats.format_for_path(path)
+
+
+def fiber_kinds(plan) -> np.ndarray:
+    """Per curve of a straight yarn's plan: REGULAR, HAIR or :data:`LOOP` (uint8)."""
+    kinds = np.asarray(plan.kind, np.uint8).copy()
+    regular = np.flatnonzero(kinds == REGULAR)
+    fiber = plan.ply[regular].astype(np.int64) * plan.params.fibers_per_ply + plan.index[regular]
+    off = plan.loops.offsets
+    kinds[regular[off[fiber + 1] > off[fiber]]] = LOOP
+    return kinds
+
+
+@dataclass(frozen=True, eq=False)
+class Geometry:
+    """Curves on their way to a file: counts known first, points on demand.
+
+    ``points(p0, p1)`` gives vertices ``p0 .. p1-1`` (file order) as ``(k, 3)``
+    float64. Per curve: ``closed`` (or None), ``ply`` (-1 unknown), ``kind``
+    (REGULAR, HAIR, :data:`LOOP`; 255 unknown), ``yarn_curve`` (the centre
+    curve followed) and ``yarn`` (index into ``yarn_ids``).
+    """
+
+    counts: np.ndarray
+    points: Callable[[int, int], np.ndarray]
+    closed: np.ndarray | None
+    ply: np.ndarray
+    kind: np.ndarray
+    yarn_curve: np.ndarray
+    yarn: np.ndarray
+    yarn_ids: tuple[str, ...]
+
+    @property
+    def n_points(self) -> int:
+        return int(np.sum(self.counts))
+
+
+def _yarn_index(yarn_ids, n_yarns: int) -> tuple[tuple[str, ...], np.ndarray]:
+    """The distinct ids (in order of first use) and each yarn curve's index among them."""
+    if isinstance(yarn_ids, str):
+        return (yarn_ids,), np.zeros(n_yarns, np.int64)
+    ids = [str(y) for y in yarn_ids]
+    if len(ids) != n_yarns:
+        raise FormatError(f"yarn_ids: {len(ids)} ids for {n_yarns} yarn curves")
+    distinct = tuple(dict.fromkeys(ids))
+    where = {y: i for i, y in enumerate(distinct)}
+    return distinct, np.array([where[y] for y in ids], np.int64)
+
+
+def geometry_of(source, yarn_ids: str | Sequence[str] = "yarn") -> Geometry:
+    """The :class:`Geometry` of a yarn plan, a textile plan or curves in memory.
+
+    ``yarn_ids`` is one id for all curves, or, for a textile, one per yarn centre curve.
+    """
+    from core.generate import YarnPlan
+    from core.textile.populate import TextilePlan
+
+    if isinstance(source, TextilePlan):
+        ids, per_yarn = _yarn_index(yarn_ids, len(source.textile))
+        return Geometry(source.counts, source.points, None, source.ply, source.fiber_kind,
+                        source.yarn.astype(np.int64), per_yarn[source.yarn], ids)
+    if not isinstance(yarn_ids, str):
+        raise FormatError("yarn_ids: a straight yarn's curves take one yarn id")
+    ids, n = (yarn_ids,), len(source.counts) if isinstance(source, YarnPlan) else len(source)
+    zeros = np.zeros(n, np.int64)
+    if isinstance(source, YarnPlan):
+        return Geometry(source.counts, source.points, None, source.ply, fiber_kinds(source), zeros, zeros,
+                        ids)
+    if isinstance(source, Curves):
+        ply = source.ply if source.ply is not None else np.full(n, -1, np.int16)
+        kind = source.kind if source.kind is not None else np.full(n, 255, np.uint8)
+        return Geometry(source.counts, lambda a, b: source.points[a:b], source.closed, ply, kind,
+                        zeros, zeros, ids)
+    raise TypeError(f"cannot export a {type(source).__name__} (a YarnPlan, TextilePlan or Curves)")
+
+
+class GeometryFile:
+    """One file of fiber curves in one format (made by :func:`export`)."""
+
+    def __init__(self, geometry: Geometry, fmt: str, options: dict):
+        if fmt not in FORMATS:
+            raise FormatError(f"unknown geometry format {fmt!r} (known: {', '.join(FORMATS)})")
+        self.geometry = geometry
+        self.format = fmt
+        self.options = dict(options)
+        if self.is_usd:
+            unknown = set(options) - set(_USD_OPTIONS)
+            if unknown:
+                raise FormatError(f"format {fmt!r} takes no option {', '.join(sorted(unknown))} "
+                                  f"(options: {', '.join(_USD_OPTIONS)})")
+        else:
+            self._encoder()   # refuses unknown options and curves the format cannot hold, up front
+
+    @property
+    def is_usd(self) -> bool:
+        return self.format in ("usd", "usda")
+
+    @property
+    def media_type(self) -> str:
+        return MEDIA_TYPES[self.format]
+
+    @property
+    def extension(self) -> str:
+        return EXTENSIONS[self.format]
+
+    @property
+    def n_points(self) -> int:
+        return self.geometry.n_points
+
+    @property
+    def size(self) -> int | None:
+        """The exact byte length, or None where the format does not fix it (text, USD)."""
+        return None if self.is_usd else self._encoder().size()
+
+    def _encoder(self):
+        g, opts = self.geometry, dict(self.options)
+        if self.format == "ply":
+            # PLY's kind is the fitter's (regular / hair): a loop fiber is a regular one
+            kind = np.where(g.kind == LOOP, REGULAR, g.kind).astype(np.uint8)
+            opts = {"ply": g.ply, "kind": kind, **opts}
+        return formats._encoder(g.counts, g.closed, self.format, opts)
+
+    def _blocks(self, start: int, stop: int, block: int) -> Iterator[np.ndarray]:
+        for a in range(start, stop, block):
+            yield self.geometry.points(a, min(a + block, stop))
+
+    def header(self) -> bytes:
+        """The bytes before the first vertex's."""
+        self._no_parts()
+        return self._encoder().header()
+
+    def part(self, start: int, stop: int, block: int = BLOCK_POINTS) -> Iterator[bytes]:
+        """The body bytes of vertices ``start .. stop-1``, computed on their own.
+
+        ``header() + part(0, a) + part(a, b) + ... + part(z, n) + footer()`` is
+        the whole file. Refused for USD (written whole) and where a closed
+        curve that a format must repeat a point of straddles ``start``.
+        """
+        self._no_parts()
+        enc = self._encoder()
+        _seek(enc.pieces, start)
+        for pts in self._blocks(start, stop, block):
+            out = enc.body(pts)
+            if out:
+                yield out
+
+    def footer(self) -> bytes:
+        """The bytes after the last vertex's."""
+        self._no_parts()
+        enc = self._encoder()
+        _seek(enc.pieces, enc.pieces.total)
+        return b"".join(enc.footer())
+
+    def _no_parts(self) -> None:
+        if self.is_usd:
+            raise FormatError("USD files are written whole; they cannot be assembled from parts")
+
+    def __iter__(self) -> Iterator[bytes]:
+        return self.chunks()
+
+    def chunks(self, progress: Callable[[int], None] | None = None,
+               block: int = BLOCK_POINTS) -> Iterator[bytes]:
+        """The whole file's bytes, a block of vertices at a time; ``progress(k)`` after each block."""
+        if self.is_usd:
+            yield from self._usd(progress, block)
+            return
+        enc = self._encoder()
+        yield enc.header()
+        for pts in self._blocks(0, self.n_points, block):
+            out = enc.body(pts)
+            if progress is not None:
+                progress(len(pts))
+            if out:
+                yield out
+        yield from enc.footer()
+
+    def write(self, dest, progress: Callable[[int], None] | None = None) -> int:
+        """Write the file to a path ('.gz' compresses) or a binary file; return the bytes written."""
+        return formats._write_parts(dest, self.chunks(progress))
+
+    def _usd(self, progress, block: int) -> Iterator[bytes]:
+        from core.formats._io import Pieces
+        from core.formats.mitsuba import DEFAULT_RADIUS
+        from core.formats.usd import UsdCurves, usd_bytes
+
+        g = self.geometry
+        pieces = Pieces(g.counts, g.closed, repeat_closed=True)
+        points = np.empty((int(pieces.out_counts.sum()), 3), np.float32)
+        row = 0
+        for pts in self._blocks(0, self.n_points, block):
+            pts, _, _ = pieces.split(pts)
+            points[row:row + len(pts)] = pts
+            row += len(pts)
+            if progress is not None:
+                progress(len(pts))
+        curves = UsdCurves(points, pieces.out_counts, g.ply, np.where(g.kind == 255, 0, g.kind), g.yarn,
+                           g.yarn_ids, g.yarn_curve)
+        radius = float(self.options.get("radius", DEFAULT_RADIUS))
+        yield from usd_bytes(curves, ascii=self.format == "usda", width=2.0 * radius,
+                             up_axis=self.options.get("up_axis", "Y"))
+
+
+def _seek(pieces, start: int) -> None:
+    """Place a fresh encoder's :class:`~core.formats._io.Pieces` at vertex ``start``."""
+    off = pieces.offsets
+    if not 0 <= start <= pieces.total:
+        raise ValueError(f"vertex {start} is outside the file's {pieces.total}")
+    inside = pieces.repeat & (off[:-1] < start) & (off[1:] > start)
+    if inside.any():
+        raise FormatError(f"a part cannot start inside closed curve {int(np.argmax(inside))}")
+    pieces.position = start
+    pieces.next_curve = int(np.searchsorted(off[:-1], start, side="left"))
+
+
+def export(source, fmt: str, *, yarn_ids: str | Sequence[str] = "yarn", **options) -> GeometryFile:
+    """The file of ``source`` in format ``fmt`` (see the module docstring).
+
+    Parameters
+    ----------
+    source : YarnPlan, TextilePlan or Curves
+        A straight yarn (:func:`core.generate.plan_yarn`), a populated
+        textile (:func:`core.textile.plan_textile`) or curves in memory.
+    fmt : str
+        One of :data:`FORMATS`.
+    yarn_ids : str or sequence of str
+        The yarn id of every curve, or (textile) one per yarn centre curve;
+        written by USD.
+    **options
+        The format's writer options.
+
+    Raises
+    ------
+    FormatError
+        Unknown format or option, or curves the format cannot hold.
+    """
+    return GeometryFile(geometry_of(source, yarn_ids), fmt, options)
