@@ -41,18 +41,19 @@ def output_format(args: argparse.Namespace, default_format: str) -> str:
     return args.format or (None if args.output == "-" else format_for_path(args.output)) or default_format
 
 
-def write_geometry(args: argparse.Namespace, file, desc: str) -> int:
+def write_geometry(args: argparse.Namespace, file, desc: str, writer=None) -> int:
     """Write ``file`` (a :class:`core.export.GeometryFile`) where ``args.output`` says; return the bytes.
 
-    A progress bar goes to stderr for large outputs (always from
-    :data:`BAR_ALWAYS_POINTS` vertices, on a terminal from :data:`BAR_MIN_POINTS`)
-    unless ``args.quiet``.
+    ``writer(dest, progress)`` writes it (default: ``file.write``). A progress
+    bar goes to stderr for large outputs (always from :data:`BAR_ALWAYS_POINTS`
+    vertices, on a terminal from :data:`BAR_MIN_POINTS`) unless ``args.quiet``.
     """
     n = file.n_points
     dest = sys.stdout.buffer if args.output == "-" else args.output
+    writer = writer or file.write
     if args.quiet or not (n >= BAR_ALWAYS_POINTS or (n >= BAR_MIN_POINTS and sys.stderr.isatty())):
-        return file.write(dest)
+        return writer(dest, None)
     from tqdm import tqdm
 
     with tqdm(total=n, unit="vtx", unit_scale=True, file=sys.stderr, desc=desc, leave=False) as bar:
-        return file.write(dest, progress=bar.update)
+        return writer(dest, bar.update)

@@ -12,14 +12,21 @@ __all__ = ["register", "run_textile"]
 def run_textile(args: argparse.Namespace) -> int:
     from core.export import export
     from core.params_io import load_params
-    from core.textile import load_centre_curves, plan_textile
+    from core.textile import load_centre_curves, plan_textile, split_plan
+    from core.textile.parallel import check_count, default_jobs, unit_vertices, write_units
 
     params, _ = load_params(args.params)
     fmt = output_format(args, "bcc")
     curves = load_centre_curves(args.curves, args.spacing)
     plan = plan_textile(curves, params, spacing=args.spacing, seed=args.seed, scale=args.scale,
                         perturb=args.perturb)
-    written = write_geometry(args, export(plan, fmt, yarn_ids=default_yarn_id(args)), "textile")
+    file = export(plan, fmt, yarn_ids=default_yarn_id(args))
+    jobs = default_jobs() if args.jobs is None else check_count(args.jobs, "--jobs")
+    per_unit = (unit_vertices(file) if args.unit_vertices is None
+                else check_count(args.unit_vertices, "--unit-vertices"))
+    units = split_plan(plan, per_unit)
+    written = write_geometry(args, file, "textile",
+                             lambda dest, progress: write_units(dest, file, units, jobs, progress))
     if args.output != "-" and not args.quiet:
         print(f"{args.output}: {len(plan.centre)} yarn curves ({plan.centre.total_length:.6g} cm of yarn), "
               f"{len(plan)} fibers, {plan.n_points} vertices, {written} bytes ({fmt})", file=sys.stderr)
@@ -50,5 +57,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="scale of the yarn cross-section (default: 1; twist pitches are kept)")
     p.add_argument("--perturb", action="store_true",
                    help="add the random radial perturbation of fibers and hairs")
+    p.add_argument("--jobs", type=int, metavar="N",
+                   help="processes that populate the work units in parallel (default: all cores); the "
+                        "output is the same whatever N (USD is written by one)")
+    p.add_argument("--unit-vertices", type=int, metavar="V",
+                   help="vertices per work unit (default: 8 million for BCC and PLY, 2 million for "
+                        "text formats); bounds the memory of the units in flight")
     add_output_arguments(p, default_format="bcc")
     p.set_defaults(run=run_textile)
