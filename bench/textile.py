@@ -1,93 +1,139 @@
-"""Textile population speed: glove.bcc populated with a preset, streamed to BCC; vertices/s and peak memory.
+"""Textile population speed, end to end: ``yarnfit textile`` on glove.bcc, vertices/s, CPU and peak memory.
 
-Run: ``.venv/bin/python bench/textile.py [--preset cotton1] [--spacing 0.01] [--curves N]
-[--out /dev/null] [--jobs none,bcc]``.
-Prints the textile (yarn curves, total yarn length, fibers, vertices) and one
-line per job: "none" = population alone (the chunks are made and dropped),
-"bcc" = population streamed to a BCC file at ``--out``. Timings are wall time
-on one core (numba kernels compiled and cached by a warm-up first), one run;
-"plan" is the time to count every fiber (a straight-yarn plan per curve) and
-is included in the total. Peak memory is the job's peak resident set size,
-measured in a fresh subprocess per job; "base" is that size after imports,
-curve loading and warm-up, before the job.
+Run: ``.venv/bin/python bench/textile.py [--preset cotton1] [--scale 0.5] [--spacing 0.01]
+[--jobs 1,2] [--formats bcc] [--curves N] [--out DIR] [--repeat 1]``.
+
+Every run is the command itself in a fresh process (imports, reading and
+evaluating the curves, planning every fiber, populating, encoding and
+writing a real file in ``--out``, deleted after), as a user runs it:
+``yarnfit textile glove.bcc cotton1 --scale 0.5 --jobs N -o OUT``. Printed
+per run: wall time, CPU time (user + system of the command and its worker
+processes), vertices per wall second, vertices per CPU second, the file's
+MB/s, the peak of the summed proportional memory (PSS) of the command and
+its workers (sampled every 50 ms; a page shared by forked processes counts
+once in all) and the load average of the machine before the run (other
+work on the machine slows the wall time; the CPU time is less affected).
+``--curves N`` populates the first N curves only (to measure the text
+formats, whose files are 3 times larger). The numba kernels are compiled
+and cached by a warm-up run first.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import subprocess
 import sys
+import tempfile
+import threading
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-
-JOB = r"""
-import json, os, resource, sys, time
-import numpy as np
-from core import formats
-from core.params_io import load_params
-from core.textile import load_centre_curves, plan_textile
-path, preset, spacing, limit, job, out = sys.argv[1:7]
-spacing, limit = float(spacing), int(limit)
-params, _ = load_params(preset)
-t0 = time.perf_counter()
-curves = load_centre_curves(path, spacing)
-if limit > 0:
-    curves = curves.select(np.arange(min(limit, len(curves))))
-t_load = time.perf_counter() - t0
-warm = plan_textile(curves.select(np.arange(1)), params.replace(hair_density=1.0), spacing=1.0)
-formats.write_stream(os.devnull, warm.stream(1000), "bcc")
-base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-t0 = time.perf_counter()
-plan = plan_textile(curves, params, spacing=spacing, seed=1)
-t_plan = time.perf_counter() - t0
-if job == "none":
-    n = 0
-    for block in plan.stream().chunks():
-        n += len(block)
-    nbytes = 0
-else:
-    nbytes = formats.write_stream(out, plan.stream(), job)
-dt = time.perf_counter() - t0
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-print(json.dumps({"curves": len(plan.centre), "length": plan.centre.total_length, "fibers": len(plan),
-                  "n": plan.n_points, "load": t_load, "plan": t_plan, "seconds": dt, "bytes": nbytes,
-                  "peak_mb": peak, "base_mb": base}))
-"""
+COMMAND = "import sys; from core.cli import main; sys.exit(main(sys.argv[1:]))"
 
 
-def run(args: argparse.Namespace, job: str) -> dict:
-    env = dict(os.environ, NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1")
-    proc = subprocess.run([sys.executable, "-c", JOB, args.curves_file, args.preset, str(args.spacing),
-                           str(args.curves), job, args.out], capture_output=True, text=True, env=env,
-                          check=True, cwd=ROOT)
-    return json.loads(proc.stdout.strip().splitlines()[-1])
+def tree_pss(pid: int) -> int:
+    """Proportional set size (bytes) of ``pid`` and its children (one level: the worker processes).
+
+    PSS divides each shared page among the processes that map it, so forked
+    workers sharing the command's memory are not counted twice.
+    """
+    pids = [pid]
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children") as fh:
+            pids += [int(p) for p in fh.read().split()]
+    except OSError:
+        return 0
+    total = 0
+    for p in pids:
+        try:
+            with open(f"/proc/{p}/smaps_rollup") as fh:
+                total += next(int(line.split()[1]) for line in fh if line.startswith("Pss:")) * 1024
+        except (OSError, StopIteration):
+            pass
+    return total
+
+
+def run(curves: str, args: argparse.Namespace, fmt: str, jobs: int, out_dir: str) -> dict:
+    out = os.path.join(out_dir, f"glove.{fmt}")
+    cmd = [sys.executable, "-c", COMMAND, "textile", curves, args.preset, "--scale", str(args.scale),
+           "--spacing", str(args.spacing), "--seed", "1", "--jobs", str(jobs), "--format", fmt, "-o", out]
+    load = os.getloadavg()[0]
+    peak = [0]
+    t0 = time.perf_counter()
+    log = open(os.path.join(out_dir, "stderr.txt"), "w+")
+    proc = subprocess.Popen(cmd, cwd=ROOT, stderr=log, text=True)
+    done = threading.Event()
+
+    def sample():
+        while not done.wait(0.05):
+            peak[0] = max(peak[0], tree_pss(proc.pid))
+
+    sampler = threading.Thread(target=sample, daemon=True)
+    sampler.start()
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - t0
+    done.set()
+    sampler.join()
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    log.seek(0)
+    err = log.read().replace("\r", "\n")
+    log.close()
+    if proc.returncode:
+        raise SystemExit(f"yarnfit textile failed ({proc.returncode}): {err[-2000:]}")
+    size = os.path.getsize(out)
+    os.unlink(out)
+    summary = err.strip().splitlines()[-1]
+    n = int(summary.split(" vertices")[0].rsplit(" ", 1)[1])
+    return {"n": n, "wall": wall, "cpu": usage.ru_utime + usage.ru_stime, "bytes": size,
+            "peak_mb": peak[0] / 1e6, "load": load, "summary": summary}
+
+
+def subset(path: str, count: int, out_dir: str) -> str:
+    """The first ``count`` curves of ``path`` as a BCC file of the same curve type."""
+    from core.formats import write_curves
+    from core.formats.bcc import parse_bcc
+
+    bcc = parse_bcc(Path(path).read_bytes())
+    out = os.path.join(out_dir, f"first{count}.bcc")
+    write_curves(out, bcc.curves.select(list(range(min(count, len(bcc.curves))))), "bcc",
+                 curve_type=bcc.curve_type)
+    return out
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--curves-file", default=str(ROOT / "tests" / "data" / "glove.bcc"))
     ap.add_argument("--preset", default="cotton1")
+    ap.add_argument("--scale", type=float, default=0.5, help="yarn cross-section scale (default 0.5)")
     ap.add_argument("--spacing", type=float, default=0.01, help="fiber vertex spacing, cm (default 0.01)")
     ap.add_argument("--curves", type=int, default=0, help="populate only the first N curves (0 = all)")
-    ap.add_argument("--out", default=os.devnull, help="where the BCC goes (default: /dev/null)")
-    ap.add_argument("--jobs", default="none,bcc", help="'none' = population alone; or curve formats")
+    ap.add_argument("--jobs", default="1,2", help="process counts to run (default 1,2)")
+    ap.add_argument("--formats", default="bcc", help="output formats (default bcc)")
+    ap.add_argument("--repeat", type=int, default=1, help="runs of each (format, jobs)")
+    ap.add_argument("--out", default=tempfile.gettempdir(), help="directory of the (deleted) outputs")
     args = ap.parse_args()
-    first = True
-    for job in args.jobs.split(","):
-        r = run(args, job)
-        if first:
-            print(f"{Path(args.curves_file).name}: {r['curves']} yarn curves, {r['length']:.1f} cm of yarn, "
-                  f"{args.preset} at spacing {args.spacing:g}: {r['fibers']} fibers, {r['n']} vertices "
-                  f"(curves loaded in {r['load']:.2f} s)")
-            print(f"{'job':<10} {'plan s':>8} {'total s':>8} {'Mvert/s':>8} {'MB/s':>7} {'peak MB':>8} "
-                  f"{'(base)':>7}")
-            first = False
-        name = "populate" if job == "none" else f"pop+{job}"
-        print(f"{name:<10} {r['plan']:>8.2f} {r['seconds']:>8.2f} {r['n'] / r['seconds'] / 1e6:>8.2f} "
-              f"{r['bytes'] / r['seconds'] / 1e6:>7.1f} {r['peak_mb']:>8.0f} {r['base_mb']:>7.0f}")
+    with tempfile.TemporaryDirectory(dir=args.out, prefix="bench-textile-") as tmp:
+        curves = subset(args.curves_file, args.curves, tmp) if args.curves else args.curves_file
+        warm = subset(args.curves_file, 1, tmp)
+        for fmt in args.formats.split(","):
+            run(warm, argparse.Namespace(**{**vars(args), "spacing": 0.5}), fmt, 2, tmp)
+        first = True
+        for fmt in args.formats.split(","):
+            for jobs in (int(j) for j in args.jobs.split(",")):
+                for _ in range(args.repeat):
+                    r = run(curves, args, fmt, jobs, tmp)
+                    if first:
+                        print(f"{Path(curves).name}, {args.preset} at scale {args.scale:g}, spacing "
+                              f"{args.spacing:g}: {r['summary'].split(': ', 1)[1]}")
+                        print(f"{'format':<7} {'jobs':>4} {'wall s':>7} {'CPU s':>7} {'Mvert/s':>8} "
+                              f"{'Mvert/CPU s':>11} {'MB/s':>6} {'peak MB':>8} {'load':>5}")
+                        first = False
+                    print(f"{fmt:<7} {jobs:>4} {r['wall']:>7.1f} {r['cpu']:>7.1f} "
+                          f"{r['n'] / r['wall'] / 1e6:>8.2f} {r['n'] / r['cpu'] / 1e6:>11.2f} "
+                          f"{r['bytes'] / r['wall'] / 1e6:>6.0f} {r['peak_mb']:>8.0f} {r['load']:>5.1f}",
+                          flush=True)
 
 
 if __name__ == "__main__":

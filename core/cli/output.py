@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-__all__ = ["write_geometry", "add_output_arguments", "default_yarn_id"]
+__all__ = ["write_geometry", "add_output_arguments", "default_yarn_id", "output_format"]
 
 BAR_MIN_POINTS = 1_000_000  # show a progress bar on a terminal from this many vertices
 BAR_ALWAYS_POINTS = 50_000_000  # and from this many even when stderr is not a terminal

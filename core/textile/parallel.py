@@ -88,6 +88,8 @@ def write_units(dest, file: GeometryFile, units: Sequence[Unit], jobs: int,
         yield file.footer()
 
     _FILE = file
+    for _ in file.part(0, min(1, file.n_points)):
+        pass   # every kernel loaded here is inherited compiled by the workers
     try:
         return _write_parts(dest, parts())
     finally:
