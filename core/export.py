@@ -37,9 +37,10 @@ from core.curves import REGULAR, Curves
 from core.errors import FormatError
 
 __all__ = ["export", "GeometryFile", "Geometry", "geometry_of", "fiber_kinds", "format_for_path",
-           "FORMATS", "MEDIA_TYPES", "EXTENSIONS", "LOOP", "BLOCK_POINTS"]
+           "FORMATS", "MEDIA_TYPES", "EXTENSIONS", "LOOP", "UNKNOWN", "BLOCK_POINTS"]
 
 LOOP = 2   # a regular fiber with at least one loop flyaway (the kind codes 0 and 1 are core.curves')
+UNKNOWN = 255   # as PLY stores an unknown kind
 FORMATS = (*formats.FORMATS, "usd", "usda")
 MEDIA_TYPES = {**formats.MEDIA_TYPES, "usd": "application/octet-stream", "usda": "model/vnd.usda"}
 EXTENSIONS = {**formats.EXTENSIONS, "usd": ".usdc", "usda": ".usda"}
@@ -73,7 +74,7 @@ class Geometry:
 
     ``points(p0, p1)`` gives vertices ``p0 .. p1-1`` (file order) as ``(k, 3)``
     float64. Per curve: ``closed`` (or None), ``ply`` (-1 unknown), ``kind``
-    (REGULAR, HAIR, :data:`LOOP`; 255 unknown), ``yarn_curve`` (the centre
+    (REGULAR, HAIR, :data:`LOOP`, :data:`UNKNOWN`), ``yarn_curve`` (the centre
     curve followed) and ``yarn`` (index into ``yarn_ids``).
     """
 
@@ -115,19 +116,18 @@ def geometry_of(source, yarn_ids: str | Sequence[str] = "yarn") -> Geometry:
         ids, per_yarn = _yarn_index(yarn_ids, len(source.textile))
         return Geometry(source.counts, source.points, None, source.ply, source.fiber_kind,
                         source.yarn.astype(np.int64), per_yarn[source.yarn], ids)
+    if not isinstance(source, (YarnPlan, Curves)):
+        raise TypeError(f"cannot export a {type(source).__name__} (a YarnPlan, TextilePlan or Curves)")
     if not isinstance(yarn_ids, str):
         raise FormatError("yarn_ids: a straight yarn's curves take one yarn id")
-    ids, n = (yarn_ids,), len(source.counts) if isinstance(source, YarnPlan) else len(source)
-    zeros = np.zeros(n, np.int64)
+    zeros = np.zeros(len(source.counts), np.int64)
     if isinstance(source, YarnPlan):
         return Geometry(source.counts, source.points, None, source.ply, fiber_kinds(source), zeros, zeros,
-                        ids)
-    if isinstance(source, Curves):
-        ply = source.ply if source.ply is not None else np.full(n, -1, np.int16)
-        kind = source.kind if source.kind is not None else np.full(n, 255, np.uint8)
-        return Geometry(source.counts, lambda a, b: source.points[a:b], source.closed, ply, kind,
-                        zeros, zeros, ids)
-    raise TypeError(f"cannot export a {type(source).__name__} (a YarnPlan, TextilePlan or Curves)")
+                        (yarn_ids,))
+    ply = source.ply if source.ply is not None else np.full(len(source), -1, np.int16)
+    kind = source.kind if source.kind is not None else np.full(len(source), UNKNOWN, np.uint8)
+    return Geometry(source.counts, lambda a, b: source.points[a:b], source.closed, ply, kind,
+                    zeros, zeros, (yarn_ids,))
 
 
 class GeometryFile:
@@ -237,7 +237,7 @@ class GeometryFile:
     def _usd(self, progress, block: int) -> Iterator[bytes]:
         from core.formats._io import Pieces
         from core.formats.mitsuba import DEFAULT_RADIUS
-        from core.formats.usd import UsdCurves, usd_bytes
+        from core.formats.usd import FIBER_KINDS, UsdCurves, usd_bytes
 
         g = self.geometry
         pieces = Pieces(g.counts, g.closed, repeat_closed=True)
@@ -249,8 +249,8 @@ class GeometryFile:
             row += len(pts)
             if progress is not None:
                 progress(len(pts))
-        curves = UsdCurves(points, pieces.out_counts, g.ply, np.where(g.kind == 255, 0, g.kind), g.yarn,
-                           g.yarn_ids, g.yarn_curve)
+        kind = np.where(g.kind == UNKNOWN, FIBER_KINDS.index("unknown"), g.kind)
+        curves = UsdCurves(points, pieces.out_counts, g.ply, kind, g.yarn, g.yarn_ids, g.yarn_curve)
         radius = float(self.options.get("radius", DEFAULT_RADIUS))
         yield from usd_bytes(curves, ascii=self.format == "usda", width=2.0 * radius,
                              up_axis=self.options.get("up_axis", "Y"))

@@ -11,7 +11,7 @@ Layout written (one stage, crate binary ``.usdc`` or text ``.usda``)::
             float[] widths (constant)      the fiber diameter, 2 x radius
             float3[] extent
             uniform int[] primvars:ply                 ply index, -1 unknown
-            uniform token[] primvars:fiberKind         "regular", "hair" or "loop", indexed
+            uniform token[] primvars:fiberKind         "regular", "hair", "loop" (or "unknown"), indexed
             uniform string[] primvars:yarnId           the yarn each fiber belongs to, indexed
             uniform int[] primvars:yarnCurve           the centre curve it follows (0 for a straight yarn)
 
@@ -36,7 +36,7 @@ from core.errors import FormatError
 
 __all__ = ["UsdCurves", "usd_bytes", "FIBER_KINDS", "UP_AXES", "METERS_PER_UNIT", "PRIM_PATH"]
 
-FIBER_KINDS = ("regular", "hair", "loop")   # indices: core.curves.REGULAR, HAIR, then loop
+FIBER_KINDS = ("regular", "hair", "loop", "unknown")   # indices: core.curves.REGULAR, HAIR, then loop
 UP_AXES = ("Y", "Z")
 METERS_PER_UNIT = 0.01   # our lengths are centimetres
 PRIM_PATH = "/Yarn/Fibers"

@@ -92,3 +92,15 @@ def test_cli_picks_usda_by_extension(tmp_path):
     assert text.startswith("#usda 1.0") and 'string[] primvars:yarnId = ["silk1"]' in text
     back = read_back(out)
     assert len(back["counts"]) > 0 and back["points"].shape == (back["counts"].sum(), 3)
+
+
+def test_curves_without_labels_and_closed_loops(tmp_path):
+    from core.curves import Curves
+
+    square = [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]]
+    curves = Curves.from_list([square, [[0, 0, 1], [0, 0, 2]]], closed=[True, False])
+    got = read_back(save(export(curves, "usda", yarn_ids="centre"), tmp_path / "c.usda"))
+    # USD has no per-curve closed flag: a loop is written open, its first point repeated at its end
+    assert list(got["counts"]) == [5, 2]
+    np.testing.assert_array_equal(got["points"], [*square, square[0], [0, 0, 1], [0, 0, 2]])
+    assert got["fiberKind"] == ["unknown", "unknown"] and got["ply"] == [-1, -1]
