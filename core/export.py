@@ -200,6 +200,11 @@ class GeometryFile:
             if out:
                 yield out
 
+    def part_size(self, start: int, stop: int) -> int | None:
+        """The byte length of ``part(start, stop)``, or None where the format does not fix it."""
+        enc = None if self.is_usd else self._encoder()
+        return enc.body_size(start, stop) if hasattr(enc, "body_size") else None
+
     def footer(self) -> bytes:
         """The bytes after the last vertex's."""
         self._no_parts()

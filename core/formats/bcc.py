@@ -150,6 +150,13 @@ class BccEncoder:
     def size(self) -> int:
         return HEADER_SIZE + 4 * len(self.pieces.counts) + 12 * self.pieces.total
 
+    def body_size(self, start: int, stop: int) -> int:
+        """Bytes of the body for points ``start .. stop-1``: theirs and the counts of the curves
+        that begin among them."""
+        first = self.pieces.offsets[:-1]
+        heads = int(np.searchsorted(first, stop, side="left") - np.searchsorted(first, start, side="left"))
+        return 4 * heads + 12 * (stop - start)
+
     def header(self) -> bytes:
         head = bytearray(HEADER_SIZE)
         head[0:4] = _SIGNATURE

@@ -182,6 +182,10 @@ class PlyEncoder:
         item = np.dtype(self.vertex_dtype).itemsize
         return len(self.header()) + 3 * item * self.pieces.total + _CURVE_DTYPE.itemsize * len(self.records)
 
+    def body_size(self, start: int, stop: int) -> int | None:
+        """Bytes of the body for points ``start .. stop-1`` (None for ASCII)."""
+        return 3 * np.dtype(self.vertex_dtype).itemsize * (stop - start) if self.binary else None
+
     def body(self, points: np.ndarray) -> bytes:
         pts, _, _ = self.pieces.split(points)
         if self.binary:

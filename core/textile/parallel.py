@@ -1,13 +1,20 @@
-"""A textile's file written by several processes: its work units computed in parallel, written in order.
+"""A textile's file written by several processes: its work units computed in parallel.
 
 The units of :func:`~core.textile.units.split_plan` are contiguous vertex
 ranges, and a :class:`~core.export.GeometryFile`'s ``part`` of a range is
 computed on its own; ``header + parts in order + footer`` is the file, so
 the output is byte for byte that of one process. Worker processes are
 forked from the caller and inherit the file to make (nothing is pickled but
-a unit's range and its bytes); at most ``jobs + 1`` units are in flight, so
-memory stays bounded by a few units' bytes whatever the textile's size
-(:func:`unit_vertices`: units of fewer vertices for the wider text formats).
+a unit's range).
+
+Where every part's byte length is known first (BCC, binary PLY) and the
+destination is a plain file, the file is sized up front and every worker
+writes its part in place (``pwrite`` at the part's offset): no byte passes
+through another process. Otherwise (text formats, gzip, a pipe) the workers
+send their parts' bytes back and the caller writes them in order, at most
+``jobs + 1`` units in flight, so memory stays bounded by a few units
+whatever the textile's size (:func:`unit_vertices`: units of fewer vertices
+for the wider text formats).
 """
 
 from __future__ import annotations
@@ -15,7 +22,8 @@ from __future__ import annotations
 import multiprocessing
 import os
 from collections import deque
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
 
 from core.errors import ParameterError
 from core.export import GeometryFile
@@ -51,6 +59,49 @@ def _part(bounds: tuple[int, int]) -> bytes:
     return b"".join(_FILE.part(*bounds))
 
 
+def _pwrite_all(fd: int, data: bytes, at: int) -> None:
+    view = memoryview(data)
+    while view:
+        n = os.pwrite(fd, view, at)
+        view, at = view[n:], at + n
+
+
+def _write_part(job: tuple[str, int, int, int]) -> int:
+    """Write the part of vertices ``start .. stop-1`` into ``path`` at byte ``at``; return its vertices."""
+    path, start, stop, at = job
+    fd = os.open(path, os.O_WRONLY)
+    try:
+        for piece in _FILE.part(start, stop):
+            _pwrite_all(fd, piece, at)
+            at += len(piece)
+    finally:
+        os.close(fd)
+    return stop - start
+
+
+def _in_place(dest, file: GeometryFile) -> bool:
+    """Whether ``dest`` is a plain file path that the workers can write their parts into."""
+    if not isinstance(dest, (str, Path)) or str(dest).endswith(".gz") or file.size is None:
+        return False
+    return not os.path.exists(dest) or os.path.isfile(dest)
+
+
+def _ordered(pool, ranges, jobs: int) -> Iterator[tuple[tuple[int, int], bytes]]:
+    """Each range's part, in order, with at most ``jobs + 1`` computed ahead."""
+    pending: deque = deque()
+    todo = iter(ranges)
+    for bounds in todo:
+        pending.append((bounds, pool.apply_async(_part, (bounds,))))
+        if len(pending) > jobs:
+            break
+    while pending:
+        bounds, result = pending.popleft()
+        yield bounds, result.get()
+        nxt = next(todo, None)
+        if nxt is not None:
+            pending.append((nxt, pool.apply_async(_part, (nxt,))))
+
+
 def write_units(dest, file: GeometryFile, units: Sequence[Unit], jobs: int,
                 progress: Callable[[int], None] | None = None) -> int:
     """Write ``file`` to ``dest`` (a path or a binary file) with its units made by ``jobs`` processes.
@@ -67,30 +118,44 @@ def write_units(dest, file: GeometryFile, units: Sequence[Unit], jobs: int,
         raise ParameterError("the work units do not cover the file's vertices in order")
     if jobs == 1 or len(ranges) < 2 or file.is_usd:
         return file.write(dest, progress)
-
-    def parts():
-        yield file.header()
-        with multiprocessing.get_context("fork").Pool(jobs) as pool:
-            pending: deque = deque()
-            todo = iter(ranges)
-            for bounds in todo:
-                pending.append((bounds, pool.apply_async(_part, (bounds,))))
-                if len(pending) > jobs:
-                    break
-            while pending:
-                (a, b), result = pending.popleft()
-                yield result.get()
-                if progress is not None:
-                    progress(b - a)
-                nxt = next(todo, None)
-                if nxt is not None:
-                    pending.append((nxt, pool.apply_async(_part, (nxt,))))
-        yield file.footer()
-
     _FILE = file
     for _ in file.part(0, min(1, file.n_points)):
         pass   # every kernel loaded here is inherited compiled by the workers
     try:
+        if _in_place(dest, file):
+            return _write_in_place(str(dest), file, ranges, jobs, progress)
+
+        def parts():
+            yield file.header()
+            with multiprocessing.get_context("fork").Pool(jobs) as pool:
+                for (a, b), data in _ordered(pool, ranges, jobs):
+                    yield data
+                    if progress is not None:
+                        progress(b - a)
+            yield file.footer()
+
         return _write_parts(dest, parts())
     finally:
         _FILE = None
+
+
+def _write_in_place(path: str, file: GeometryFile, ranges, jobs: int, progress) -> int:
+    header, footer, size = file.header(), file.footer(), file.size
+    with open(path, "wb") as fh:
+        fh.write(header)
+        fh.truncate(size - len(footer))
+        fh.seek(size - len(footer))
+        fh.write(footer)
+    at = len(header)
+    jobs_list = []
+    for a, b in ranges:
+        jobs_list.append((path, a, b, at))
+        at += file.part_size(a, b)
+    if at != size - len(footer):
+        raise ValueError(f"the parts add up to {at - len(header)} bytes, the file's body has "
+                         f"{size - len(footer) - len(header)}")
+    with multiprocessing.get_context("fork").Pool(jobs) as pool:
+        for n in pool.imap_unordered(_write_part, jobs_list):
+            if progress is not None:
+                progress(n)
+    return size

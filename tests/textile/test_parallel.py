@@ -1,5 +1,7 @@
 """yarnfit textile --jobs N: the work units made by N processes give the bytes of one process."""
 
+import io
+
 import pytest
 
 from core.cli import main
@@ -53,7 +55,11 @@ def test_units_must_cover_the_file(tmp_path, glove_few, cotton1):
     file = export(plan, "bcc")
     with pytest.raises(ParameterError, match="cover"):
         write_units(tmp_path / "x.bcc", file, units[1:], 2)
+    # a path is written in place by the workers, a file object through the caller: the same bytes
     assert write_units(tmp_path / "y.bcc", file, units, 2) == file.size
+    buffer = io.BytesIO()
+    assert write_units(buffer, file, units, 2) == file.size
+    assert buffer.getvalue() == (tmp_path / "y.bcc").read_bytes() == b"".join(file)
 
 
 def test_bad_jobs_are_one_line_errors(inputs, capsys):
