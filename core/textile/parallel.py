@@ -10,17 +10,20 @@ a unit's range).
 Where every part's byte length is known first (BCC, binary PLY) and the
 destination is a plain file, the file is sized up front and every worker
 writes its part in place (``pwrite`` at the part's offset): no byte passes
-through another process. Otherwise (text formats, gzip, a pipe) the workers
-send their parts' bytes back and the caller writes them in order, at most
-``jobs + 1`` units in flight, so memory stays bounded by a few units
-whatever the textile's size (:func:`unit_vertices`: units of fewer vertices
-for the wider text formats).
+through another process. Otherwise (text formats, gzip, a pipe) each worker
+writes its part to a scratch file (one temporary directory, removed after)
+and the caller copies them in order, at most ``jobs + 1`` units in flight,
+so memory and scratch space stay bounded by a few units whatever the
+textile's size (:func:`unit_vertices`: units of fewer vertices for the wider
+text formats). Handing parts back through a pipe instead costs the caller
+about 6 ns of CPU a byte (pickling and copies).
 """
 
 from __future__ import annotations
 
 import multiprocessing
 import os
+import tempfile
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
@@ -35,6 +38,7 @@ __all__ = ["write_units", "unit_vertices", "default_jobs", "check_count", "BINAR
 BINARY_UNIT = 8_000_000   # vertices per unit where a vertex takes 12 bytes (BCC, PLY): 96 MB
 TEXT_UNIT = 2_000_000     # where it takes 30-40 (text formats): 60-80 MB; a yarn's plan is ~5 % of it
 
+COPY_BLOCK = 1 << 20       # bytes read at a time from a worker's part file
 _FILE: GeometryFile | None = None   # the file the forked workers make parts of
 
 
@@ -55,8 +59,14 @@ def unit_vertices(file: GeometryFile) -> int:
     return BINARY_UNIT if file.size is not None else TEXT_UNIT
 
 
-def _part(bounds: tuple[int, int]) -> bytes:
-    return b"".join(_FILE.part(*bounds))
+def _part_to_file(job: tuple[int, int, str]) -> str:
+    """Write the part of vertices ``start .. stop-1`` to a new file in ``directory``; return its path."""
+    start, stop, directory = job
+    fd, path = tempfile.mkstemp(dir=directory, prefix="part-")
+    with os.fdopen(fd, "wb") as fh:
+        for piece in _FILE.part(start, stop):
+            fh.write(piece)
+    return path
 
 
 def _pwrite_all(fd: int, data: bytes, at: int) -> None:
@@ -86,12 +96,12 @@ def _in_place(dest, file: GeometryFile) -> bool:
     return not os.path.exists(dest) or os.path.isfile(dest)
 
 
-def _ordered(pool, ranges, jobs: int) -> Iterator[tuple[tuple[int, int], bytes]]:
-    """Each range's part, in order, with at most ``jobs + 1`` computed ahead."""
+def _ordered(pool, ranges, jobs: int, directory: str) -> Iterator[tuple[tuple[int, int], str]]:
+    """Each range's part as a file, in order, with at most ``jobs + 1`` computed ahead."""
     pending: deque = deque()
     todo = iter(ranges)
     for bounds in todo:
-        pending.append((bounds, pool.apply_async(_part, (bounds,))))
+        pending.append((bounds, pool.apply_async(_part_to_file, ((*bounds, directory),))))
         if len(pending) > jobs:
             break
     while pending:
@@ -99,7 +109,7 @@ def _ordered(pool, ranges, jobs: int) -> Iterator[tuple[tuple[int, int], bytes]]
         yield bounds, result.get()
         nxt = next(todo, None)
         if nxt is not None:
-            pending.append((nxt, pool.apply_async(_part, (nxt,))))
+            pending.append((nxt, pool.apply_async(_part_to_file, ((*nxt, directory),))))
 
 
 def write_units(dest, file: GeometryFile, units: Sequence[Unit], jobs: int,
@@ -127,9 +137,13 @@ def write_units(dest, file: GeometryFile, units: Sequence[Unit], jobs: int,
 
         def parts():
             yield file.header()
-            with multiprocessing.get_context("fork").Pool(jobs) as pool:
-                for (a, b), data in _ordered(pool, ranges, jobs):
-                    yield data
+            with tempfile.TemporaryDirectory(prefix="yarnfit-parts-") as tmp, \
+                    multiprocessing.get_context("fork").Pool(jobs) as pool:
+                for (a, b), path in _ordered(pool, ranges, jobs, tmp):
+                    with open(path, "rb") as fh:
+                        while block := fh.read(COPY_BLOCK):
+                            yield block
+                    os.unlink(path)
                     if progress is not None:
                         progress(b - a)
             yield file.footer()
