@@ -26,6 +26,7 @@ import os
 import tempfile
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 from core.errors import ParameterError
@@ -89,6 +90,11 @@ def _write_part(job: tuple[str, int, int, int]) -> int:
     return stop - start
 
 
+def _pool(jobs: int) -> ProcessPoolExecutor:
+    """``jobs`` workers forked from this process (a worker that dies fails the write, never hangs it)."""
+    return ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("fork"))
+
+
 def _in_place(dest, file: GeometryFile) -> bool:
     """Whether ``dest`` is a plain file path that the workers can write their parts into."""
     if not isinstance(dest, (str, Path)) or str(dest).endswith(".gz") or file.size is None:
@@ -101,15 +107,15 @@ def _ordered(pool, ranges, jobs: int, directory: str) -> Iterator[tuple[tuple[in
     pending: deque = deque()
     todo = iter(ranges)
     for bounds in todo:
-        pending.append((bounds, pool.apply_async(_part_to_file, ((*bounds, directory),))))
+        pending.append((bounds, pool.submit(_part_to_file, (*bounds, directory))))
         if len(pending) > jobs:
             break
     while pending:
         bounds, result = pending.popleft()
-        yield bounds, result.get()
+        yield bounds, result.result()
         nxt = next(todo, None)
         if nxt is not None:
-            pending.append((nxt, pool.apply_async(_part_to_file, ((*nxt, directory),))))
+            pending.append((nxt, pool.submit(_part_to_file, (*nxt, directory))))
 
 
 def write_units(dest, file: GeometryFile, units: Sequence[Unit], jobs: int,
@@ -137,8 +143,7 @@ def write_units(dest, file: GeometryFile, units: Sequence[Unit], jobs: int,
 
         def parts():
             yield file.header()
-            with tempfile.TemporaryDirectory(prefix="yarnfit-parts-") as tmp, \
-                    multiprocessing.get_context("fork").Pool(jobs) as pool:
+            with tempfile.TemporaryDirectory(prefix="yarnfit-parts-") as tmp, _pool(jobs) as pool:
                 for (a, b), path in _ordered(pool, ranges, jobs, tmp):
                     with open(path, "rb") as fh:
                         while block := fh.read(COPY_BLOCK):
@@ -168,8 +173,9 @@ def _write_in_place(path: str, file: GeometryFile, ranges, jobs: int, progress) 
     if at != size - len(footer):
         raise ValueError(f"the parts add up to {at - len(header)} bytes, the file's body has "
                          f"{size - len(footer) - len(header)}")
-    with multiprocessing.get_context("fork").Pool(jobs) as pool:
-        for n in pool.imap_unordered(_write_part, jobs_list):
+    with _pool(jobs) as pool:
+        for done in as_completed([pool.submit(_write_part, job) for job in jobs_list]):
+            n = done.result()   # raises what the worker raised, or BrokenProcessPool if it died
             if progress is not None:
                 progress(n)
     return size

@@ -1,6 +1,8 @@
 """yarnfit textile --jobs N: the work units made by N processes give the bytes of one process."""
 
 import io
+import os
+import signal
 
 import pytest
 
@@ -66,3 +68,25 @@ def test_bad_jobs_are_one_line_errors(inputs, capsys):
     root, curves, params = inputs
     assert main(["textile", curves, params, "-o", str(root / "z.bcc"), "--jobs", "0"]) == 2
     assert "--jobs must be a positive integer" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", ["dies.bcc", "dies.txt"])
+def test_a_worker_that_dies_fails_the_write(tmp_path, glove_few, cotton1, name):
+    """A worker killed mid-unit (SIGKILL, as the out-of-memory killer does) is an error, not holes."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    from core.export import Geometry, GeometryFile
+
+    plan = plan_textile(glove_few, cotton1.replace(hair_density=0.5), spacing=0.2, seed=1)
+    caller = os.getpid()
+
+    def points(a, b):
+        if os.getpid() != caller and a > 0:
+            os.kill(os.getpid(), signal.SIGKILL)
+        return plan.points(a, b)
+
+    g = export(plan, "bcc").geometry
+    geometry = Geometry(g.counts, points, g.closed, g.ply, g.kind, g.yarn_curve, g.yarn, g.yarn_ids)
+    file = GeometryFile(geometry, name.rsplit(".", 1)[1], {})
+    with pytest.raises(BrokenProcessPool):
+        write_units(tmp_path / name, file, split_plan(plan, 2000), 2)
