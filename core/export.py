@@ -145,7 +145,9 @@ class GeometryFile:
                 raise FormatError(f"format {fmt!r} takes no option {', '.join(sorted(unknown))} "
                                   f"(options: {', '.join(_USD_OPTIONS)})")
         else:
-            self._encoder()   # refuses unknown options and curves the format cannot hold, up front
+            # refuses unknown options and curves the format cannot hold, up front; kept to answer
+            # size questions (which do not move an encoder)
+            self._sizer = self._encoder()
 
     @property
     def is_usd(self) -> bool:
@@ -166,7 +168,7 @@ class GeometryFile:
     @property
     def size(self) -> int | None:
         """The exact byte length, or None where the format does not fix it (text, USD)."""
-        return None if self.is_usd else self._encoder().size()
+        return None if self.is_usd else self._sizer.size()
 
     def _encoder(self):
         g, opts = self.geometry, dict(self.options)
@@ -202,7 +204,7 @@ class GeometryFile:
 
     def part_size(self, start: int, stop: int) -> int | None:
         """The byte length of ``part(start, stop)``, or None where the format does not fix it."""
-        enc = None if self.is_usd else self._encoder()
+        enc = None if self.is_usd else self._sizer
         return enc.body_size(start, stop) if hasattr(enc, "body_size") else None
 
     def footer(self) -> bytes:
