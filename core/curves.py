@@ -15,10 +15,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Curves", "CurveStream", "stream_of", "REGULAR", "HAIR"]
+__all__ = ["Curves", "CurveStream", "stream_of", "REGULAR", "HAIR", "LOOP", "UNKNOWN"]
 
+#: Fiber kind codes of a curve: a regular fiber, a hair flyaway, a regular fiber that carries
+#: at least one loop flyaway (as geometry files label it), and unknown (as PLY stores it).
 REGULAR = 0
 HAIR = 1
+LOOP = 2
+UNKNOWN = 255
 
 
 @dataclass(frozen=True, eq=False)

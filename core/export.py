@@ -33,14 +33,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from core import formats
-from core.curves import REGULAR, Curves
+from core.curves import LOOP, REGULAR, UNKNOWN, Curves
 from core.errors import FormatError
+from core.generate.stream import fiber_kinds
 
 __all__ = ["export", "GeometryFile", "Geometry", "geometry_of", "fiber_kinds", "format_for_path",
            "FORMATS", "MEDIA_TYPES", "EXTENSIONS", "LOOP", "UNKNOWN", "BLOCK_POINTS"]
 
-LOOP = 2   # a regular fiber with at least one loop flyaway (the kind codes 0 and 1 are core.curves')
-UNKNOWN = 255   # as PLY stores an unknown kind
 FORMATS = (*formats.FORMATS, "usd", "usda")
 MEDIA_TYPES = {**formats.MEDIA_TYPES, "usd": "application/octet-stream", "usda": "model/vnd.usda"}
 EXTENSIONS = {**formats.EXTENSIONS, "usd": ".usdc", "usda": ".usda"}
@@ -56,16 +55,6 @@ def format_for_path(path) -> str | None:
     if name.endswith(".usda"):
         return "usda"
     return formats.format_for_path(path)
-
-
-def fiber_kinds(plan) -> np.ndarray:
-    """Per curve of a straight yarn's plan: REGULAR, HAIR or :data:`LOOP` (uint8)."""
-    kinds = np.asarray(plan.kind, np.uint8).copy()
-    regular = np.flatnonzero(kinds == REGULAR)
-    fiber = plan.ply[regular].astype(np.int64) * plan.params.fibers_per_ply + plan.index[regular]
-    off = plan.loops.offsets
-    kinds[regular[off[fiber + 1] > off[fiber]]] = LOOP
-    return kinds
 
 
 @dataclass(frozen=True, eq=False)

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from core.curves import HAIR, REGULAR, Curves, CurveStream
+from core.curves import HAIR, LOOP, REGULAR, Curves, CurveStream
 from core.errors import ParameterError
 from core.generate.fibers import FiberBase, draw_fibers, fill_z_table, relative_radius
 from core.generate.flyaways import (
@@ -35,7 +35,7 @@ from core.generate.plying import ply_frames, roll
 from core.generate.random import STREAM_PERTURB, check_seed, stream_key
 from core.model import Sample, YarnParams
 
-__all__ = ["YarnPlan", "plan_yarn", "generate", "DEFAULT_MAX_VERTICES", "DEFAULT_CHUNK"]
+__all__ = ["YarnPlan", "plan_yarn", "generate", "fiber_kinds", "DEFAULT_MAX_VERTICES", "DEFAULT_CHUNK"]
 
 DEFAULT_MAX_VERTICES = 4_000_000_000  # ~100 GB of text: a request beyond this is a mistake
 IN_MEMORY_MAX_VERTICES = 200_000_000  # generate() holds every point: 4.8 GB
@@ -227,3 +227,14 @@ def generate(params: YarnParams, sample: Sample, seed: int = 0,
     for any chunk size ``c``.
     """
     return plan_yarn(params, sample, seed, max_vertices, perturb).collect()
+
+
+def fiber_kinds(plan: YarnPlan) -> np.ndarray:
+    """Per curve of a straight yarn's plan: REGULAR, HAIR or LOOP (a regular fiber with at
+    least one loop flyaway), as :mod:`core.curves` codes them (uint8)."""
+    kinds = np.asarray(plan.kind, np.uint8).copy()
+    regular = np.flatnonzero(kinds == REGULAR)
+    fiber = plan.ply[regular].astype(np.int64) * plan.params.fibers_per_ply + plan.index[regular]
+    off = plan.loops.offsets
+    kinds[regular[off[fiber + 1] > off[fiber]]] = LOOP
+    return kinds

@@ -46,10 +46,9 @@ from pydantic import ValidationError
 
 from core.curves import Curves, CurveStream
 from core.errors import FormatError, ParameterError
-from core.export import fiber_kinds
 from core.generate import YarnPlan, plan_yarn, vertex_bound
 from core.generate.random import MAX_SEED, check_seed, stream_key
-from core.generate.stream import DEFAULT_CHUNK, DEFAULT_MAX_VERTICES, IN_MEMORY_MAX_VERTICES
+from core.generate.stream import DEFAULT_CHUNK, DEFAULT_MAX_VERTICES, IN_MEMORY_MAX_VERTICES, fiber_kinds
 from core.model import Sample, YarnParams
 from core.textile.curves import CentreCurves, centre_curves, check_spacing, resample
 from core.textile.frames import rotation_minimising_frames
@@ -214,7 +213,7 @@ class TextilePlan:
         Per fiber curve, in output order: vertex count, ply, kind
         (:data:`~core.curves.REGULAR` / :data:`~core.curves.HAIR`), the
         same with the regular fibers that carry a loop marked
-        :data:`core.export.LOOP`, and the centre curve it follows.
+        :data:`core.curves.LOOP`, and the centre curve it follows.
     yarn_offsets : (n + 1,) int64
         The first output vertex of each centre curve's yarn (running sum).
     fiber_offsets : (n + 1,) int64
