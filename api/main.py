@@ -8,7 +8,7 @@ from fastapi import FastAPI
 
 from api.errors import install_error_handlers
 from api.limits import LimitsMiddleware
-from api.routes import dashboard, fits, health, previews, yarns
+from api.routes import dashboard, fits, health, previews, textiles, yarns
 from store.blobs import BlobStore
 from store.db import make_engine, make_sessionmaker, session_scope
 from store.presets import seed_presets
@@ -46,6 +46,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(fits.router)
     app.include_router(yarns.router)
     app.include_router(previews.router)
+    app.include_router(textiles.router)
     app.include_router(health.router)
     app.include_router(dashboard.router)
     app.add_middleware(LimitsMiddleware, settings=settings)

@@ -8,6 +8,10 @@
 * :class:`Upload`: one uploaded file of a job, stored in the blob store by reference.
 * :class:`Preview`: one Mitsuba preview render, named by its cache key
   (:func:`core.render.preview_cache_key`), with its state and PNG blob.
+* :class:`TextileJob` and :class:`TextileUnit`: the ledger of a textile
+  population (yarn centre curves in, one fiber geometry file out), one row per
+  job and one per work unit (:func:`core.textile.plan_units`), each unit's
+  bytes a blob.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ from typing import Any
 
 from sqlalchemy import (
     JSON,
+    BigInteger,
     Boolean,
     DateTime,
     Float,
@@ -31,14 +36,15 @@ from sqlalchemy import (
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
 __all__ = [
-    "Base", "ApiKey", "Yarn", "FitJob", "Upload", "Preview", "new_id", "utcnow",
-    "JOB_STATES", "YARN_SOURCES", "UPLOAD_ROLES", "PREVIEW_STATES",
+    "Base", "ApiKey", "Yarn", "FitJob", "Upload", "Preview", "TextileJob", "TextileUnit", "new_id", "utcnow",
+    "JOB_STATES", "YARN_SOURCES", "UPLOAD_ROLES", "PREVIEW_STATES", "UNIT_STATES",
 ]
 
 JOB_STATES = ("queued", "running", "succeeded", "failed")
 YARN_SOURCES = ("preset", "fit", "created", "derived")
 UPLOAD_ROLES = ("fibers", "ply_centers")
 PREVIEW_STATES = ("queued", "rendering", "ready", "failed")
+UNIT_STATES = ("queued", "running", "done", "failed")
 
 
 def new_id() -> str:
@@ -183,3 +189,79 @@ class Preview(Base):
     render_seconds: Mapped[float | None] = mapped_column(Float, default=None)
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     updated_at: Mapped[datetime] = mapped_column(default=utcnow, onupdate=utcnow)
+
+
+class TextileJob(Base):
+    """A textile population: the uploaded centre curves (a blob), the plan and its progress.
+
+    ``options`` holds everything a worker needs to compute a unit: spacing,
+    format, perturbation and the runs of consecutive curves that share a yarn
+    (each with the yarn's parameters as they were when the job was made, its
+    scale and base seed). ``plan_blob`` keeps the per-fiber counts, ply and
+    kind (NumPy ``.npz``), ``header_blob`` the file's first bytes. The file is
+    ``header + unit 0 + unit 1 + ...``; ``total_bytes`` is exact from the plan
+    for formats of fixed record size, else known when the last unit is done.
+    """
+
+    __tablename__ = "textile_jobs"
+
+    id: Mapped[str] = mapped_column(String(32), primary_key=True, default=new_id)
+    owner_id: Mapped[str] = mapped_column(ForeignKey("api_keys.id", ondelete="CASCADE"), index=True)
+    state: Mapped[str] = mapped_column(String(16), index=True, default="queued")
+    format: Mapped[str] = mapped_column(String(16))
+    options: Mapped[dict[str, Any]] = mapped_column(JSON)
+    upload_name: Mapped[str] = mapped_column(String(255))
+    upload_blob: Mapped[str] = mapped_column(String(128))
+    upload_size: Mapped[int] = mapped_column(BigInteger)
+    upload_sha256: Mapped[str] = mapped_column(String(64))
+    plan_blob: Mapped[str] = mapped_column(String(128))
+    header_blob: Mapped[str] = mapped_column(String(128))
+    header_size: Mapped[int] = mapped_column(BigInteger)
+    n_curves: Mapped[int] = mapped_column(Integer)
+    n_fibers: Mapped[int] = mapped_column(BigInteger)
+    n_vertices: Mapped[int] = mapped_column(BigInteger)
+    n_units: Mapped[int] = mapped_column(Integer)
+    units_done: Mapped[int] = mapped_column(Integer, default=0)
+    vertices_done: Mapped[int] = mapped_column(BigInteger, default=0)
+    bytes_done: Mapped[int] = mapped_column(BigInteger, default=0)
+    total_bytes: Mapped[int | None] = mapped_column(BigInteger, default=None)
+    etag: Mapped[str | None] = mapped_column(String(64), default=None)
+    reason: Mapped[str | None] = mapped_column(Text, default=None)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    started_at: Mapped[datetime | None] = mapped_column(default=None)
+    finished_at: Mapped[datetime | None] = mapped_column(default=None)
+    updated_at: Mapped[datetime] = mapped_column(default=utcnow, onupdate=utcnow)
+
+    units: Mapped[list[TextileUnit]] = relationship(
+        back_populates="job", order_by="TextileUnit.index", cascade="all, delete-orphan"
+    )
+
+
+class TextileUnit(Base):
+    """One work unit of a textile job: output vertices ``start .. stop-1`` of the whole file.
+
+    ``spec`` is :meth:`core.textile.Unit.to_json` within run ``run`` of the job's
+    options; the unit is claimed with a lease, and its bytes are recorded once,
+    by the holder of the lease (``blob_key`` set with ``state='done'``).
+    ``updated_at`` is also when its message was last sent (the sweep's clock).
+    """
+
+    __tablename__ = "textile_units"
+
+    job_id: Mapped[str] = mapped_column(ForeignKey("textile_jobs.id", ondelete="CASCADE"), primary_key=True)
+    index: Mapped[int] = mapped_column(Integer, primary_key=True)
+    run: Mapped[int] = mapped_column(Integer)
+    spec: Mapped[dict[str, Any]] = mapped_column(JSON)
+    start: Mapped[int] = mapped_column(BigInteger)
+    stop: Mapped[int] = mapped_column(BigInteger)
+    state: Mapped[str] = mapped_column(String(16), index=True, default="queued")
+    attempts: Mapped[int] = mapped_column(Integer, default=0)
+    lease_owner: Mapped[str | None] = mapped_column(String(200), default=None)
+    lease_expires_at: Mapped[datetime | None] = mapped_column(default=None)
+    blob_key: Mapped[str | None] = mapped_column(String(128), default=None)
+    size: Mapped[int | None] = mapped_column(BigInteger, default=None)
+    sha256: Mapped[str | None] = mapped_column(String(64), default=None)
+    seconds: Mapped[float | None] = mapped_column(Float, default=None)
+    updated_at: Mapped[datetime] = mapped_column(default=utcnow, onupdate=utcnow)
+
+    job: Mapped[TextileJob] = relationship(back_populates="units")

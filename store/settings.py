@@ -53,6 +53,11 @@ class Settings(BaseSettings):
     sweep_interval_s: float = Field(
         default=15.0, gt=0.0, description="how often each worker looks for lost or abandoned fit jobs"
     )
+    max_textile_curves: int = Field(default=100_000, gt=0, description="yarn curves per textile job")
+    max_textile_vertices: int = Field(default=2_000_000_000, gt=0, description="fiber vertices per textile")
+    max_textile_bytes: int = Field(default=50 * 1024**3, gt=0, description="output file of a textile job")
+    textile_unit_vertices: int = Field(default=8_000_000, gt=0,
+                                       description="about this many vertices per textile work unit")
 
     @model_validator(mode="before")
     @classmethod

@@ -41,7 +41,8 @@ from kombu import Exchange, Queue
 from store.settings import Settings, get_settings
 
 __all__ = ["app", "app_for", "make_celery", "is_embedded_broker", "prune_embedded_broker",
-           "prepare_embedded_broker", "FIT_QUEUE", "RENDER_QUEUE", "RENDER_TASK"]
+           "prepare_embedded_broker", "FIT_QUEUE", "RENDER_QUEUE", "RENDER_TASK",
+           "TEXTILE_QUEUE", "TEXTILE_TASK", "QUEUES"]
 
 #: The queue the fit tasks go through.
 FIT_QUEUE = "yarnfit.fits"
@@ -50,6 +51,12 @@ FIT_QUEUE = "yarnfit.fits"
 #: (:func:`worker.render_tasks.render_preview_task`).
 RENDER_QUEUE = "yarnfit.renders"
 RENDER_TASK = "yarnfit.render_preview"
+
+#: The queue of textile work units, and the registered name of the unit task
+#: (:func:`worker.textile_tasks.textile_unit_task`).
+TEXTILE_QUEUE = "yarnfit.textiles"
+TEXTILE_TASK = "yarnfit.textile_unit"
+QUEUES = (FIT_QUEUE, RENDER_QUEUE, TEXTILE_QUEUE)
 
 #: Seconds beyond the soft time limit before the pool kills a task's process.
 _HARD_LIMIT_MARGIN_S = 60
@@ -78,13 +85,14 @@ def make_celery(settings: Settings | None = None) -> Celery:
     """A Celery app for ``settings`` (default: the process settings)."""
     settings = settings or get_settings()
     embedded = is_embedded_broker(settings.broker_url)
-    celery = Celery("yarnfit", broker=settings.broker_url, include=["worker.tasks", "worker.render_tasks"])
+    celery = Celery("yarnfit", broker=settings.broker_url, include=["worker.tasks", "worker.render_tasks",
+                                                                 "worker.textile_tasks"])
     celery.conf.update(
         broker_transport_options=_transport_options(settings),
         broker_connection_retry_on_startup=True,
         task_default_queue=FIT_QUEUE,
-        task_queues=tuple(Queue(q, Exchange(q), routing_key=q) for q in (FIT_QUEUE, RENDER_QUEUE)),
-        task_routes={RENDER_TASK: {"queue": RENDER_QUEUE}},
+        task_queues=tuple(Queue(q, Exchange(q), routing_key=q) for q in QUEUES),
+        task_routes={RENDER_TASK: {"queue": RENDER_QUEUE}, TEXTILE_TASK: {"queue": TEXTILE_QUEUE}},
         task_serializer="json",
         accept_content=["json"],
         task_ignore_result=True,
@@ -130,7 +138,7 @@ def prepare_embedded_broker(celery: Celery, attempts: int = 10) -> None:
     for attempt in range(attempts):
         try:
             with celery.connection_for_write() as conn:
-                for queue in (FIT_QUEUE, RENDER_QUEUE):
+                for queue in QUEUES:
                     conn.default_channel.queue_declare(queue=queue, durable=True, auto_delete=False)
             return
         except sqlalchemy.exc.DBAPIError:

@@ -270,8 +270,8 @@ def enqueue(job_id: str, *, settings=None, app=None, engine: Engine | None = Non
     return True
 
 
-def queue_size(app=None, connection=None) -> int:
-    """Messages waiting in the fit queue (not counting those a worker holds)."""
+def queue_size(app=None, connection=None, queue: str | None = None) -> int:
+    """Messages waiting in ``queue`` (default: the fit queue), not counting those a worker holds."""
     from kombu.exceptions import ChannelError
 
     from worker.celery_app import FIT_QUEUE
@@ -280,7 +280,7 @@ def queue_size(app=None, connection=None) -> int:
 
     def count(conn) -> int:
         try:
-            return conn.default_channel.queue_declare(queue=FIT_QUEUE, passive=True).message_count
+            return conn.default_channel.queue_declare(queue=queue or FIT_QUEUE, passive=True).message_count
         except ChannelError:  # Redis drops the key of an empty list
             return 0
 
@@ -433,23 +433,25 @@ class Heartbeat:
 
 
 class Sweeper:
-    """Runs :func:`sweep` every ``interval`` seconds in a daemon thread of a worker.
+    """Runs :func:`sweep` (or ``sweep_fn``, of the same signature) every ``interval`` seconds
+    in a daemon thread of a worker.
 
     ``on_beat`` (optional) is called after each round, e.g. to record liveness.
     """
 
-    def __init__(self, engine: Engine, app, interval: float, on_beat=None):
+    def __init__(self, engine: Engine, app, interval: float, on_beat=None, sweep_fn=None):
         self.engine = engine
         self.app = app
         self.interval = interval
         self.on_beat = on_beat
+        self.sweep_fn = sweep_fn or sweep
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="ledger-sweep", daemon=True)
 
     def _run(self) -> None:
         while True:
             try:
-                sweep(self.engine, self.app, grace_s=self.interval)
+                self.sweep_fn(self.engine, self.app, grace_s=self.interval)
             except Exception as exc:  # database or broker down: try again next round
                 log.warning("ledger sweep failed: %s", exc)
             if self.on_beat is not None:

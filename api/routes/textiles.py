@@ -1,0 +1,376 @@
+"""Textile jobs: upload yarn centre curves, follow the population, download one fiber file.
+
+``POST /textiles`` reads and checks the curves (BCC ``PL``/``C0``/``BS``, OBJ
+polylines, the authors' txt; anything wrong is a 4xx naming it), resolves the
+yarns, refuses textiles over the limits (413), plans every fiber and writes the
+job and its work units (:mod:`worker.textile_tasks`) in one transaction before
+the units go to the queue. ``GET /textiles/{id}/geometry`` streams the header
+and the units' blobs in order as one file, with exact ``Content-Length``,
+single ``Range`` requests and an ``ETag``.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from datetime import datetime
+from typing import Annotated, Literal
+
+from fastapi import APIRouter, File, Form, Header, Response, UploadFile
+from fastapi.responses import StreamingResponse
+from pydantic import BaseModel, Field
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from api.deps import BlobsDep, CurrentKey, SessionDep, SettingsDep
+from api.errors import ERROR_RESPONSES, ApiError
+from core import formats
+from core.errors import FormatError, ParameterError
+from core.generate import vertex_bound
+from core.model import YarnParams
+from store.blobs import BlobStore, BlobTooLarge
+from store.models import TextileJob, TextileUnit, Yarn, utcnow
+
+__all__ = ["router", "textile_out", "TextileOut"]
+
+router = APIRouter(tags=["textiles"], responses=ERROR_RESPONSES)
+
+_CHUNK = 1 << 20
+#: Most bytes a vertex takes in each format (with its share of curve headers), for refusing
+#: an output over the byte limit before planning; the text formats print at most 16 characters
+#: a coordinate (``%.9g``).
+_BYTES_PER_VERTEX = {"bcc": 16, "ply": 20, "txt": 52, "obj": 72, "mitsuba": 70}
+
+
+class RunOut(BaseModel):
+    start: int = Field(description="first curve of the run")
+    stop: int = Field(description="one past its last curve")
+    yarn_id: str
+    scale: float
+    seed: int
+
+
+class TextileOut(BaseModel):
+    id: str
+    state: Literal["queued", "running", "succeeded", "failed"]
+    format: str
+    curves: int
+    fibers: int
+    vertices: int
+    units: int
+    units_done: int
+    vertices_done: int
+    bytes: int = Field(description="bytes of the file computed so far (header and finished units)")
+    total_bytes: int | None = Field(description="the file's exact size, when known")
+    progress: float
+    eta_s: float | None = Field(description="seconds left, from the rate so far")
+    reason: str | None
+    spacing: float
+    perturb: bool
+    runs: list[RunOut]
+    upload: str
+    created_at: datetime
+    started_at: datetime | None
+    finished_at: datetime | None
+
+
+def textile_out(job: TextileJob) -> TextileOut:
+    eta = None
+    if job.state == "running" and job.started_at is not None and job.vertices_done > 0:
+        elapsed = (utcnow() - job.started_at).total_seconds()
+        eta = max(0.0, elapsed * (job.n_vertices - job.vertices_done) / job.vertices_done)
+    o = job.options
+    return TextileOut(
+        id=job.id, state=job.state, format=job.format, curves=job.n_curves, fibers=job.n_fibers,
+        vertices=job.n_vertices, units=job.n_units, units_done=job.units_done,
+        vertices_done=job.vertices_done, bytes=job.header_size + job.bytes_done, total_bytes=job.total_bytes,
+        progress=job.units_done / job.n_units, eta_s=eta, reason=job.reason, spacing=o["spacing"],
+        perturb=o["perturb"], upload=job.upload_name,
+        runs=[RunOut(**{k: r[k] for k in ("start", "stop", "yarn_id", "scale", "seed")}) for r in o["runs"]],
+        created_at=job.created_at, started_at=job.started_at, finished_at=job.finished_at)
+
+
+def _curve_yarns(n: int, yarn: str | None, yarns: str | None) -> list[str]:
+    """The yarn id of every curve, from the default ``yarn`` and the JSON map ``yarns``."""
+    per_curve: list[str | None] = [yarn] * n
+    if yarns:
+        try:
+            mapping = json.loads(yarns)
+        except ValueError as exc:
+            raise ApiError(422, "invalid", f"yarns: not JSON ({exc})", "yarns") from None
+        if not isinstance(mapping, dict):
+            raise ApiError(422, "invalid", "yarns: must be a JSON object of curve index -> yarn id", "yarns")
+        for k, v in mapping.items():
+            if not (isinstance(k, str) and k.isdigit() and int(k) < n):
+                raise ApiError(422, "invalid", f"yarns: {k!r} is not a curve index (the file has {n} curves, "
+                               f"0..{n - 1})", "yarns")
+            if not isinstance(v, str):
+                raise ApiError(422, "invalid", f"yarns: curve {k}: the yarn id must be a string", "yarns")
+            per_curve[int(k)] = v
+    missing = [i for i, y in enumerate(per_curve) if y is None]
+    if missing:
+        raise ApiError(422, "invalid", f"curve {missing[0]} has no yarn: give 'yarn' (for all curves) or map "
+                       f"every curve in 'yarns' ({len(missing)} curves without one)", "yarn")
+    return per_curve
+
+
+def _runs(session: Session, per_curve: list[str], seed: int, scale: float | None,
+          radius: float | None) -> list[dict]:
+    """Runs of consecutive curves of one yarn, with the yarn's parameters, scale and seed."""
+    from worker.textile_tasks import run_seed, yarn_radius
+
+    params: dict[str, YarnParams] = {}
+    for yid in dict.fromkeys(per_curve):
+        row = session.get(Yarn, yid) if len(yid) <= 64 else None
+        if row is None:
+            raise ApiError(422, "unknown_yarn", f"no yarn with id {yid!r}", "yarn")
+        params[yid] = YarnParams.model_validate(row.params)
+    runs, start = [], 0
+    for c in range(1, len(per_curve) + 1):
+        if c == len(per_curve) or per_curve[c] != per_curve[start]:
+            p = params[per_curve[start]]
+            k = radius / yarn_radius(p) if radius is not None else (scale or 1.0)
+            runs.append({"start": start, "stop": c, "yarn_id": per_curve[start], "params": p.model_dump(),
+                         "scale": k, "seed": run_seed(seed, start)})
+            start = c
+    return runs
+
+
+def _store_upload(blobs: BlobStore, upload: UploadFile, limit: int) -> tuple[str, str, int, str]:
+    name = (upload.filename or "").replace("\x00", "")[:255] or "curves"
+    try:
+        key, size, digest = blobs.put(upload.file, max_bytes=limit)
+    except BlobTooLarge as exc:
+        raise ApiError(413, "too_large", f"curves ({name!r}): the file exceeds the upload limit of "
+                       f"{exc.limit} bytes", "curves") from None
+    if size == 0:
+        blobs.delete(key)
+        raise ApiError(422, "bad_file", f"curves ({name!r}): the file is empty", "curves")
+    return name, key, size, digest
+
+
+def _check_limits(textiles, fmt: str, settings) -> None:
+    n = sum(len(t) for t in textiles)
+    if n > settings.max_textile_curves:
+        raise ApiError(413, "too_large", f"curves: {n} yarn curves are more than the limit of "
+                       f"{settings.max_textile_curves}", "curves")
+    bound = sum(vertex_bound(t.params, t.sample(c)) for t in textiles for c in range(len(t)))
+    if bound > settings.max_textile_vertices:
+        raise ApiError(413, "too_large", f"the textile would have up to {bound} fiber vertices, more "
+                       f"than the limit of {settings.max_textile_vertices}; coarsen the spacing or send "
+                       "fewer curves",
+                       "spacing")
+    if bound * _BYTES_PER_VERTEX[fmt] > settings.max_textile_bytes:
+        raise ApiError(413, "too_large", f"the {fmt} file of up to {bound} vertices could exceed the "
+                       f"limit of {settings.max_textile_bytes} bytes; coarsen the spacing, send fewer "
+                       "curves or choose bcc", "format")
+
+
+@router.post("/textiles", status_code=202, response_model=TextileOut,
+             summary="Upload yarn centre curves and queue their population with fibers")
+def create_textile(
+    session: SessionDep,
+    settings: SettingsDep,
+    blobs: BlobsDep,
+    key: CurrentKey,
+    response: Response,
+    curves: Annotated[UploadFile, File(description="yarn centre curves: BCC (PL, C0, BS), OBJ polylines or "
+                                                   "the authors' txt; cm")],
+    yarn: Annotated[str | None, Form(max_length=64, description="yarn id for every curve")] = None,
+    yarns: Annotated[str | None, Form(max_length=1_000_000,
+                                      description='JSON object curve index -> yarn id, e.g. '
+                                                  '{"0": "preset-silk1"}; overrides yarn there')] = None,
+    scale: Annotated[float | None, Form(gt=0, le=1000, allow_inf_nan=False,
+                                        description="cross-section scale of every yarn")] = None,
+    yarn_radius: Annotated[float | None, Form(gt=0, le=100, allow_inf_nan=False,
+                                              description="wanted yarn radius in cm (sets each yarn's scale; "
+                                                          "not with scale)")] = None,
+    spacing: Annotated[float, Form(gt=1e-5, le=10.0, allow_inf_nan=False,
+                                   description="vertex spacing along the fibers, cm")] = 0.01,
+    seed: Annotated[int, Form(ge=0, le=2**63 - 1)] = 0,
+    format: Annotated[str, Form(max_length=20, description="bcc, txt, obj, ply or mitsuba")] = "bcc",
+    perturb: Annotated[bool, Form(description="the generator's radial perturbation")] = False,
+) -> TextileOut:
+    from worker.textile_tasks import enqueue_unit, header_bytes, plan_job
+
+    if format not in formats.FORMATS:
+        raise ApiError(422, "invalid", f"format: unknown geometry format {format!r}; the formats are "
+                       f"{', '.join(formats.FORMATS)}", "format")
+    if scale is not None and yarn_radius is not None:
+        raise ApiError(422, "invalid", "give scale or yarn_radius, not both", "scale")
+    if yarn is None and not yarns:
+        raise ApiError(422, "invalid", "give a yarn id in 'yarn' or a curve -> yarn map in 'yarns'", "yarn")
+    name, upload_key, size, digest = _store_upload(blobs, curves, settings.max_upload_bytes)
+    written = [upload_key]
+    form = {"spacing": spacing, "seed": seed, "scale": scale, "yarn_radius": yarn_radius, "yarn": yarn,
+            "yarns": yarns, "perturb": perturb, "format": format}
+    try:
+        runs, textiles = _validated(blobs, upload_key, name, session, form, settings)
+        try:
+            plan = plan_job(textiles, settings.textile_unit_vertices, settings.max_textile_vertices)
+        except ParameterError as exc:
+            raise ApiError(422, "invalid", str(exc)) from None
+        header, total = header_bytes(format, plan.arrays)
+        if total is not None and total > settings.max_textile_bytes:
+            raise ApiError(413, "too_large", f"the {format} file would be {total} bytes, more than the "
+                           f"limit of {settings.max_textile_bytes}", "format")
+        plan_key = blobs.put([plan.arrays_npz()])[0]
+        written.append(plan_key)
+        header_key = blobs.put([header])[0]
+        written.append(header_key)
+        options = {"spacing": spacing, "perturb": perturb, "runs": runs}
+        job = TextileJob(owner_id=key.id, format=format, options=options, upload_name=name,
+                         upload_blob=upload_key, upload_size=size, upload_sha256=digest, plan_blob=plan_key,
+                         header_blob=header_key, header_size=len(header),
+                         n_curves=sum(len(t) for t in textiles),
+                         n_fibers=len(plan.counts), n_vertices=plan.n_vertices, n_units=len(plan.units),
+                         total_bytes=total)
+        job.units = [TextileUnit(index=i, run=u.run, spec=u.spec, start=u.start, stop=u.stop)
+                     for i, u in enumerate(plan.units)]
+        session.add(job)
+        session.commit()
+    except BaseException:
+        for k in written:
+            blobs.delete(k)
+        raise
+    from worker.celery_app import app_for
+
+    celery = app_for(settings)
+    for i in range(job.n_units):
+        enqueue_unit(job.id, i, celery)
+    session.refresh(job)
+    response.headers["Location"] = f"/textiles/{job.id}"
+    return textile_out(job)
+
+
+def _validated(blobs: BlobStore, upload_key: str, name: str, session: Session, form: dict, settings):
+    """Read and check the curves, resolve the yarns and apply the limits: the runs and their textiles."""
+    from core.textile import load_centre_curves
+    from worker.textile_tasks import run_textiles
+
+    path = blobs.path(upload_key)
+    try:
+        curves = load_centre_curves(path, form["spacing"], name=name)
+        if len(curves) > settings.max_textile_curves:
+            raise ApiError(413, "too_large", f"curves ({name!r}): {len(curves)} yarn curves are more "
+                           f"than the limit of {settings.max_textile_curves}", "curves")
+        runs = _runs(session, _curve_yarns(len(curves), form["yarn"], form["yarns"]), form["seed"],
+                     form["scale"], form["yarn_radius"])
+        textiles = run_textiles(curves, {"spacing": form["spacing"], "perturb": form["perturb"],
+                                         "runs": runs})
+    except FormatError as exc:
+        msg = str(exc).replace(str(path), name)
+        raise ApiError(422, "bad_file", f"curves: {msg if msg.startswith(name) else f'{name}: {msg}'}",
+                       "curves") from None
+    except ParameterError as exc:
+        raise ApiError(422, "invalid", str(exc)) from None
+    _check_limits(textiles, form["format"], settings)
+    return runs, textiles
+
+
+def _own_job(session: Session, job_id: str, key) -> TextileJob:
+    job = session.get(TextileJob, job_id) if len(job_id) <= 64 else None
+    if job is None or job.owner_id != key.id:
+        raise ApiError(404, "not_found", f"no textile job with id {job_id!r} for this API key", "job_id")
+    return job
+
+
+@router.get("/textiles/{job_id}", response_model=TextileOut, summary="One of your textile jobs")
+def get_textile(job_id: str, session: SessionDep, key: CurrentKey) -> TextileOut:
+    return textile_out(_own_job(session, job_id, key))
+
+
+_RANGE = re.compile(r"^bytes=(\d*)-(\d*)$")
+
+
+def _byte_range(header: str, total: int) -> tuple[int, int] | None:
+    """``(first, last)`` of a single ``Range: bytes=...`` header, None to send the whole file.
+
+    Raises 416 when the range lies beyond the file.
+    """
+    m = _RANGE.match(header.strip().replace(" ", ""))
+    if m is None or not (m[1] or m[2]):
+        return None  # a multi-range or malformed header: the whole file (RFC 9110 allows ignoring it)
+    if m[1]:
+        first = int(m[1])
+        last = min(int(m[2]), total - 1) if m[2] else total - 1
+        if m[2] and int(m[2]) < first:
+            return None
+    else:
+        first, last = max(0, total - int(m[2])), total - 1
+    if first >= total or last < first:
+        raise ApiError(416, "range_not_satisfiable", f"Range: {header!r} is outside the file of {total} "
+                       "bytes", "Range", headers={"Content-Range": f"bytes */{total}"})
+    return first, last
+
+
+def _file_bytes(blobs: BlobStore, parts: list[tuple[str, int]], first: int, last: int):
+    """Bytes ``first .. last`` of the concatenation of blobs ``parts`` ``(key, size)``."""
+    at = 0
+    for key, size in parts:
+        if at + size <= first or size == 0:
+            at += size
+            continue
+        if at > last:
+            return
+        lo, hi = max(first - at, 0), min(last - at, size - 1)
+        with blobs.open(key) as fh:
+            fh.seek(lo)
+            left = hi - lo + 1
+            while left > 0:
+                chunk = fh.read(min(_CHUNK, left))
+                if not chunk:
+                    raise OSError(f"blob {key} is shorter than its recorded size {size}")
+                left -= len(chunk)
+                yield chunk
+        at += size
+
+
+@router.get("/textiles/{job_id}/geometry", summary="The populated textile as one file (resumable)",
+            responses={200: {"content": {"application/octet-stream": {}, "text/plain": {}}},
+                       206: {"description": "the requested byte range"},
+                       304: {"description": "Not modified (If-None-Match matched the ETag)"},
+                       409: {"description": "the job has not succeeded (yet)"},
+                       416: {"description": "the range lies outside the file"}})
+def get_textile_geometry(
+    job_id: str, session: SessionDep, blobs: BlobsDep, key: CurrentKey,
+    range: Annotated[str | None, Header(description="bytes=FIRST-LAST, FIRST- or -SUFFIX")] = None,
+    if_range: Annotated[str | None, Header()] = None,
+    if_none_match: Annotated[str | None, Header()] = None,
+) -> Response:
+    job = _own_job(session, job_id, key)
+    if job.state != "succeeded":
+        detail = f": {job.reason}" if job.reason else f" ({job.units_done} of {job.n_units} units done)"
+        raise ApiError(409, "not_ready", f"textile job {job.id} is {job.state}{detail}")
+    parts = [(job.header_blob, job.header_size)] + [(u.blob_key, u.size) for u in job.units]
+    total, etag = job.total_bytes, f'"{job.etag}"'
+    name = re.sub(r"[^A-Za-z0-9._-]+", "_", job.upload_name.rsplit(".", 1)[0])[:80] or "textile"
+    fmt = job.format
+    session.close()  # no database connection is held while the file streams
+    headers = {"ETag": etag, "Accept-Ranges": "bytes", "Cache-Control": "private, max-age=0, must-revalidate",
+               "Content-Disposition": f'attachment; filename="{name}_fibers{formats.EXTENSIONS[fmt]}"'}
+    if if_none_match and (if_none_match.strip() == "*" or etag in
+                          [t.strip().removeprefix("W/") for t in if_none_match.split(",")]):
+        return Response(status_code=304, headers=headers)
+    span = _byte_range(range, total) if range and (not if_range or if_range.strip() == etag) else None
+    first, last = span or (0, total - 1)
+    status = 200
+    if span is not None:
+        status = 206
+        headers["Content-Range"] = f"bytes {first}-{last}/{total}"
+    headers["Content-Length"] = str(max(0, last - first + 1))
+    return StreamingResponse(_file_bytes(blobs, parts, first, last), status_code=status, headers=headers,
+                             media_type=formats.MEDIA_TYPES.get(fmt, "application/octet-stream"))
+
+
+@router.delete("/textiles/{job_id}", status_code=204, summary="Delete a textile job and its files")
+def delete_textile(job_id: str, session: SessionDep, blobs: BlobsDep, key: CurrentKey) -> Response:
+    job = _own_job(session, job_id, key)
+    keys = [job.upload_blob, job.plan_blob, job.header_blob]
+    keys += session.scalars(select(TextileUnit.blob_key).where(TextileUnit.job_id == job.id,
+                                                               TextileUnit.blob_key.is_not(None))).all()
+    session.delete(job)
+    session.commit()
+    for k in keys:
+        blobs.delete(k)
+    return Response(status_code=204)

@@ -1,0 +1,442 @@
+"""Textile jobs: the plan of a job's work units, the unit task, and the units' ledger.
+
+A textile job populates yarn centre curves with fibers (:mod:`core.textile`)
+and writes one geometry file. The curves are split into *runs* of consecutive
+curves that share a yarn; each run is a textile of its own
+(:func:`core.textile.make_textile`, base seed ``seed + first curve``, so a
+job of one yarn is exactly ``yarnfit textile --seed seed``), cut into work
+units by :func:`core.textile.split_plan`. The file is::
+
+    header + unit 0 + unit 1 + ... + unit n-2 + trailer (unit n-1)
+
+where the header is built from the whole plan's per-fiber counts, unit ``i``
+holds the encoded vertices ``start .. stop-1`` (an encoder of the whole
+file positioned at ``start``, so the bytes are those the single-process
+writer puts there) and the last unit is the format's trailer (OBJ ``l``
+lines, PLY curve records; empty for BCC and the other text formats).
+
+The ``textile_units`` rows are the ledger, as ``fit_jobs`` rows are for
+fits (:mod:`worker.ledger`); the queue carries ``(job id, unit index)`` only:
+
+* :func:`claim_unit` takes a unit with a lease in one conditional ``UPDATE``
+  (queued, or running under an expired lease), so of two workers holding the
+  same message exactly one computes it;
+* :func:`complete_unit` records the unit's blob and counts it on the job in
+  one transaction guarded by the lease owner: a unit's output is written
+  once, and a worker that lost its lease deletes its blob;
+* :func:`sweep` (every worker, every ``sweep_interval_s``) puts back units
+  whose worker died (lease expired) and re-sends units whose message the
+  broker lost.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import logging
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from datetime import datetime, timedelta
+
+import numpy as np
+from celery.signals import worker_ready, worker_shutdown
+from sqlalchemy import Engine, and_, func, or_, select, update
+from sqlalchemy.orm import Session
+
+from core import formats
+from core.curves import Curves
+from core.errors import YarnfitError
+from core.generate.random import MAX_SEED
+from core.model import YarnParams
+from core.textile import Unit, load_centre_curves, make_textile, plan_textile, split_plan, unit_chunks
+from core.textile.populate import Textile
+from store.blobs import BlobStore
+from store.db import get_engine
+from store.models import TextileJob, TextileUnit, utcnow
+from store.settings import Settings, get_settings
+from worker.celery_app import TEXTILE_QUEUE, TEXTILE_TASK, app
+from worker.ledger import Sweeper, new_lease_owner, queue_size
+
+__all__ = ["JobPlan", "PlannedUnit", "plan_job", "run_textiles", "yarn_radius", "header_bytes", "unit_bytes",
+           "claim_unit", "complete_unit", "run_unit", "enqueue_unit", "sweep", "textile_unit_task",
+           "MAX_UNIT_ATTEMPTS", "TRAILER_RUN"]
+
+log = logging.getLogger(__name__)
+
+#: A unit is tried at most this often (a worker crash or an internal error each cost one).
+MAX_UNIT_ATTEMPTS = 4
+
+#: The ``run`` of the trailer unit (it belongs to no run of curves).
+TRAILER_RUN = -1
+
+_STALE_QUEUED_S = 600.0
+
+
+def yarn_radius(params: YarnParams) -> float:
+    """The outer radius of a yarn's plies (cm): ``R_ply + max(e_X, e_Y)`` (hairs not counted)."""
+    return params.ply_radius + max(params.ellipse_x, params.ellipse_y)
+
+
+def run_textiles(curves: Curves, options: dict) -> list[Textile]:
+    """One :class:`~core.textile.populate.Textile` per run of ``options['runs']`` (nothing generated)."""
+    out = []
+    for run in options["runs"]:
+        part = curves.select(np.arange(run["start"], run["stop"]))
+        out.append(make_textile(part, YarnParams.model_validate(run["params"]), spacing=options["spacing"],
+                                seed=run["seed"], scale=run["scale"], perturb=options["perturb"]))
+    return out
+
+
+def run_seed(seed: int, first_curve: int) -> int:
+    """The base seed of the run that starts at ``first_curve``."""
+    return (seed + first_curve) % (MAX_SEED + 1)
+
+
+@dataclass(frozen=True)
+class PlannedUnit:
+    """A work unit of a job: its run, its description and its place in the whole output."""
+
+    run: int
+    spec: dict
+    start: int
+    stop: int
+
+
+@dataclass(frozen=True)
+class JobPlan:
+    """Every unit of a job and the per-fiber arrays the header and trailer are built from."""
+
+    units: list[PlannedUnit]
+    counts: np.ndarray
+    ply: np.ndarray
+    kind: np.ndarray
+
+    @property
+    def n_vertices(self) -> int:
+        return int(self.counts.sum())
+
+    @property
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {"counts": self.counts, "ply": self.ply, "kind": self.kind}
+
+    def arrays_npz(self) -> bytes:
+        buf = io.BytesIO()
+        np.savez(buf, **self.arrays)
+        return buf.getvalue()
+
+
+def plan_job(textiles: list[Textile], unit_vertices: int, max_vertices: int) -> JobPlan:
+    """Plan the fibers of every run (:func:`run_textiles`) and cut them into units of about
+    ``unit_vertices`` vertices, plus the trailer unit.
+
+    Raises :class:`core.errors.ParameterError` for settings the generator refuses.
+    """
+    units, counts, ply, kind = [], [], [], []
+    offset = 0
+    for r, textile in enumerate(textiles):
+        plan = plan_textile(textile.centre, textile.params, spacing=textile.spacing, seed=textile.seed,
+                            scale=textile.scale, perturb=textile.perturb, max_vertices=max_vertices)
+        for u in split_plan(plan, unit_vertices):
+            units.append(PlannedUnit(r, u.to_json(), offset + u.start, offset + u.stop))
+        counts.append(plan.counts)
+        ply.append(plan.ply)
+        kind.append(plan.kind)
+        offset += plan.n_points
+    units.append(PlannedUnit(TRAILER_RUN, {}, offset, offset))
+    return JobPlan(units, np.concatenate(counts).astype(np.int64), np.concatenate(ply), np.concatenate(kind))
+
+
+def _encoder_at(fmt: str, arrays, position: int):
+    """An encoder of the whole file whose next vertex is ``position`` (its header already written)."""
+    opts = {"ply": arrays["ply"], "kind": arrays["kind"]} if fmt == "ply" else {}
+    enc = formats._encoder(arrays["counts"], None, fmt, opts)
+    pieces = enc.pieces
+    pieces.position = position
+    pieces.next_curve = int(np.searchsorted(pieces.offsets[:-1], position, side="left"))
+    return enc
+
+
+def header_bytes(fmt: str, arrays) -> tuple[bytes, int | None]:
+    """The file's header and the exact size of the whole file (None when the format does not fix it)."""
+    enc = _encoder_at(fmt, arrays, 0)
+    return enc.header(), enc.size()
+
+
+def unit_bytes(fmt: str, arrays, textiles: list[Textile], unit: TextileUnit | PlannedUnit) -> Iterator[bytes]:
+    """The encoded bytes of one unit, computed alone (see the module docstring)."""
+    enc = _encoder_at(fmt, arrays, unit.start)
+    if unit.run == TRAILER_RUN:
+        yield from enc.footer()
+        return
+    for block in unit_chunks(textiles[unit.run], Unit.from_json(unit.spec)):
+        out = enc.body(block)
+        if out:
+            yield out
+
+
+# -- the ledger -----------------------------------------------------------------------------
+
+def _takeable(now: datetime):
+    return or_(TextileUnit.state == "queued",
+               and_(TextileUnit.state == "running", TextileUnit.lease_expires_at < now))
+
+
+def claim_unit(engine: Engine, job_id: str, index: int, owner: str, lease_seconds: float) -> bool:
+    """Take unit ``index`` of job ``job_id`` for ``owner``; False when it is done, held by a live
+    worker, out of attempts, or its job is finished or gone."""
+    now = utcnow()
+    with Session(engine) as session:
+        live = select(TextileJob.id).where(TextileJob.id == job_id,
+                                           TextileJob.state.in_(("queued", "running"))).scalar_subquery()
+        taken = session.execute(
+            update(TextileUnit)
+            .where(TextileUnit.job_id == live, TextileUnit.index == index,
+                   TextileUnit.attempts < MAX_UNIT_ATTEMPTS, _takeable(now))
+            .values(state="running", lease_owner=owner, attempts=TextileUnit.attempts + 1,
+                    lease_expires_at=now + timedelta(seconds=lease_seconds), updated_at=now)
+            .execution_options(synchronize_session=False)
+        ).rowcount
+        if taken != 1:
+            session.rollback()
+            return False
+        session.execute(
+            update(TextileJob).where(TextileJob.id == job_id, TextileJob.state == "queued")
+            .values(state="running", started_at=func.coalesce(TextileJob.started_at, now))
+            .execution_options(synchronize_session=False)
+        )
+        session.commit()
+    return True
+
+
+def complete_unit(engine: Engine, job_id: str, index: int, owner: str, blob: tuple[str, int, str],
+                  vertices: int, seconds: float) -> bool:
+    """Record ``owner``'s unit as done with its blob ``(key, size, sha256)`` and count it on the job,
+    in one transaction; the last unit also finishes the job (exact size and ETag).
+
+    False when ``owner`` lost the lease (nothing is written; the caller deletes its blob).
+    """
+    key, size, digest = blob
+    now = utcnow()
+    with Session(engine) as session:
+        done = session.execute(
+            update(TextileUnit)
+            .where(TextileUnit.job_id == job_id, TextileUnit.index == index, TextileUnit.state == "running",
+                   TextileUnit.lease_owner == owner)
+            .values(state="done", blob_key=key, size=size, sha256=digest, seconds=seconds,
+                    lease_owner=None, lease_expires_at=None, updated_at=now)
+            .execution_options(synchronize_session=False)
+        ).rowcount
+        if done != 1:
+            session.rollback()
+            return False
+        session.execute(
+            update(TextileJob).where(TextileJob.id == job_id)
+            .values(units_done=TextileJob.units_done + 1, vertices_done=TextileJob.vertices_done + vertices,
+                    bytes_done=TextileJob.bytes_done + size)
+            .execution_options(synchronize_session=False)
+        )
+        session.commit()
+    _finish_if_complete(engine, job_id)
+    return True
+
+
+def _finish_if_complete(engine: Engine, job_id: str) -> None:
+    with Session(engine) as session:
+        row = session.execute(select(TextileJob.units_done, TextileJob.n_units, TextileJob.state)
+                              .where(TextileJob.id == job_id)).first()
+        if row is None or row[0] != row[1] or row[2] != "running":
+            return
+        shas = session.scalars(select(TextileUnit.sha256).where(TextileUnit.job_id == job_id)
+                               .order_by(TextileUnit.index)).all()
+        etag = hashlib.sha256(" ".join([job_id, *shas]).encode()).hexdigest()[:32]
+        session.execute(
+            update(TextileJob)
+            .where(TextileJob.id == job_id, TextileJob.state == "running",
+                   TextileJob.units_done == TextileJob.n_units)
+            .values(state="succeeded", finished_at=utcnow(), etag=etag,
+                    total_bytes=TextileJob.header_size + TextileJob.bytes_done)
+            .execution_options(synchronize_session=False)
+        )
+        session.commit()
+
+
+def _fail_job(engine: Engine, job_id: str, reason: str) -> None:
+    with Session(engine) as session:
+        session.execute(
+            update(TextileJob).where(TextileJob.id == job_id, TextileJob.state.in_(("queued", "running")))
+            .values(state="failed", reason=reason[:2000], finished_at=utcnow())
+            .execution_options(synchronize_session=False)
+        )
+        session.commit()
+
+
+def _release(engine: Engine, job_id: str, index: int, owner: str) -> bool:
+    """Put ``owner``'s unit back in the queue (after an internal error); False when it lost the lease."""
+    with Session(engine) as session:
+        moved = session.execute(
+            update(TextileUnit)
+            .where(TextileUnit.job_id == job_id, TextileUnit.index == index, TextileUnit.state == "running",
+                   TextileUnit.lease_owner == owner)
+            .values(state="queued", lease_owner=None, lease_expires_at=None, updated_at=utcnow())
+            .execution_options(synchronize_session=False)
+        ).rowcount
+        session.commit()
+    return moved == 1
+
+
+def enqueue_unit(job_id: str, index: int, celery=None, countdown: float | None = None) -> bool:
+    """Send unit ``index`` of ``job_id`` to the textile queue; False (logged) when the broker is
+    unreachable (the unit stays queued in the ledger and a worker's sweep sends it again)."""
+    try:
+        (celery or app).send_task(TEXTILE_TASK, args=[job_id, index], queue=TEXTILE_QUEUE,
+                                  countdown=countdown, retry=True,
+                                  retry_policy={"max_retries": 2, "interval_start": 0.2, "interval_step": 0.5,
+                                                "interval_max": 1.0})
+    except Exception as exc:  # any broker failure: the sweep recovers the unit
+        log.warning("could not enqueue textile unit %s/%d: %s", job_id, index, exc)
+        return False
+    return True
+
+
+def sweep(engine: Engine, celery=None, grace_s: float = 15.0, now: datetime | None = None) -> list:
+    """Put back units whose worker died and re-send units whose message was lost; returns them.
+
+    * ``running`` with an expired lease: back to ``queued`` and sent again (the job fails
+      once a unit has used :data:`MAX_UNIT_ATTEMPTS`);
+    * ``queued`` and last sent more than ``grace_s`` ago while the textile queue is empty,
+      or more than 10 minutes ago whatever it holds: sent again.
+
+    Each change is a conditional ``UPDATE`` and only the worker whose ``UPDATE`` matched
+    sends, so several workers sweep at once safely.
+    """
+    now = now or utcnow()
+    live = TextileJob.state.in_(("queued", "running"))
+    with Session(engine) as session:
+        expired = session.execute(
+            select(TextileUnit.job_id, TextileUnit.index, TextileUnit.attempts)
+            .join(TextileJob, TextileJob.id == TextileUnit.job_id)
+            .where(live, TextileUnit.state == "running", TextileUnit.lease_expires_at < now)).all()
+        waiting = session.execute(
+            select(TextileUnit.job_id, TextileUnit.index, TextileUnit.updated_at)
+            .join(TextileJob, TextileJob.id == TextileUnit.job_id)
+            .where(live, TextileUnit.state == "queued",
+                   TextileUnit.updated_at < now - timedelta(seconds=grace_s))).all()
+    sent = []
+    for job_id, index, attempts in expired:
+        if attempts >= MAX_UNIT_ATTEMPTS:
+            _fail_job(engine, job_id, f"gave up on work unit {index} after {attempts} attempts: "
+                                      "the workers running it stopped")
+            continue
+        if _touch(engine, job_id, index, now, TextileUnit.state == "running",
+                  TextileUnit.lease_expires_at < now):
+            log.warning("textile unit %s/%d: lease expired (worker lost), queued again", job_id, index)
+            sent.append((job_id, index))
+    if waiting:
+        empty = queue_size(celery or app, queue=TEXTILE_QUEUE) == 0
+        stale = now - timedelta(seconds=_STALE_QUEUED_S)
+        for job_id, index, updated_at in waiting:
+            if (empty or updated_at < stale) and _touch(engine, job_id, index, now,
+                                                        TextileUnit.state == "queued",
+                                                        TextileUnit.updated_at == updated_at):
+                log.warning("textile unit %s/%d: queued but not on the queue, sent again", job_id, index)
+                sent.append((job_id, index))
+    for job_id, index in sent:
+        enqueue_unit(job_id, index, celery)
+    return sent
+
+
+def _touch(engine: Engine, job_id: str, index: int, now: datetime, *conditions) -> bool:
+    with Session(engine) as session:
+        moved = session.execute(
+            update(TextileUnit).where(TextileUnit.job_id == job_id, TextileUnit.index == index, *conditions)
+            .values(state="queued", lease_owner=None, lease_expires_at=None, updated_at=now)
+            .execution_options(synchronize_session=False)
+        ).rowcount
+        session.commit()
+    return moved == 1
+
+
+# -- the task -------------------------------------------------------------------------------
+
+_inputs: dict[str, tuple] = {}
+
+
+def _job_inputs(job: TextileJob, blobs: BlobStore) -> tuple:
+    """The job's run textiles and plan arrays, kept for the last job this process worked on
+    (its next units need them again; reading the curves is the slow part)."""
+    if job.id not in _inputs:
+        _inputs.clear()
+        curves = load_centre_curves(blobs.path(job.upload_blob), job.options["spacing"], name=job.upload_name)
+        with np.load(blobs.path(job.plan_blob)) as npz:
+            arrays = {k: npz[k] for k in ("counts", "ply", "kind")}
+        _inputs[job.id] = (run_textiles(curves, job.options), arrays)
+    return _inputs[job.id]
+
+
+def run_unit(job_id: str, index: int, settings: Settings | None = None) -> str:
+    """Compute unit ``index`` of job ``job_id`` and record it; returns ``done``, ``failed``,
+    ``retry`` or ``skipped`` (done already, held by another worker, or the job is gone)."""
+    settings = settings or get_settings()
+    engine = get_engine(settings.database_url)
+    owner = new_lease_owner()
+    if not claim_unit(engine, job_id, index, owner, settings.lease_seconds):
+        return "skipped"
+    blobs = BlobStore(settings.blob_dir)
+    started = time.monotonic()
+    try:
+        with Session(engine, expire_on_commit=False) as session:
+            job = session.get(TextileJob, job_id)
+            unit = session.get(TextileUnit, (job_id, index))
+            if job is None or unit is None:
+                return "skipped"
+            session.expunge_all()
+        textiles, arrays = _job_inputs(job, blobs)
+        blob = blobs.put(unit_bytes(job.format, arrays, textiles, unit))
+    except YarnfitError as exc:
+        _fail_job(engine, job_id, f"work unit {index}: {exc}")
+        log.info("textile job %s failed at unit %d: %s", job_id, index, exc)
+        return "failed"
+    except Exception as exc:
+        log.exception("textile unit %s/%d failed", job_id, index)
+        if _attempts(engine, job_id, index) >= MAX_UNIT_ATTEMPTS:
+            _fail_job(engine, job_id, f"work unit {index}: internal error: {type(exc).__name__}: {exc}")
+            return "failed"
+        if _release(engine, job_id, index, owner):
+            enqueue_unit(job_id, index, countdown=2.0)
+        return "retry"
+    if not complete_unit(engine, job_id, index, owner, blob, unit.stop - unit.start,
+                         time.monotonic() - started):
+        blobs.delete(blob[0])
+        return "skipped"
+    return "done"
+
+
+def _attempts(engine: Engine, job_id: str, index: int) -> int:
+    with Session(engine) as session:
+        return session.scalar(select(TextileUnit.attempts).where(TextileUnit.job_id == job_id,
+                                                                 TextileUnit.index == index)) or 0
+
+
+@app.task(name=TEXTILE_TASK)
+def textile_unit_task(job_id: str, index: int) -> str:
+    """Compute one textile work unit (see :func:`run_unit`)."""
+    return run_unit(job_id, index)
+
+
+_sweeper: Sweeper | None = None
+
+
+@worker_ready.connect
+def _start_sweeper(**_kwargs) -> None:
+    """Every worker sweeps the units' ledger (see :func:`sweep`)."""
+    global _sweeper
+    settings = get_settings()
+    _sweeper = Sweeper(get_engine(settings.database_url), app, settings.sweep_interval_s, sweep_fn=sweep)
+    _sweeper.start()
+
+
+@worker_shutdown.connect
+def _stop_sweeper(**_kwargs) -> None:
+    if _sweeper is not None:
+        _sweeper.stop()
