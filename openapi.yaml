@@ -1026,6 +1026,324 @@ paths:
                 $ref: '#/components/schemas/PreviewPending'
         '304':
           description: Not modified (If-None-Match matched the ETag)
+  /textiles:
+    post:
+      tags:
+      - textiles
+      summary: Upload yarn centre curves and queue their population with fibers
+      operationId: create_textile_textiles_post
+      parameters:
+      - name: x-api-key
+        in: header
+        required: false
+        schema:
+          anyOf:
+          - type: string
+          - type: 'null'
+          description: API key (`yarnfit apikey create NAME`)
+          title: X-Api-Key
+        description: API key (`yarnfit apikey create NAME`)
+      requestBody:
+        required: true
+        content:
+          multipart/form-data:
+            schema:
+              $ref: '#/components/schemas/Body_create_textile_textiles_post'
+      responses:
+        '202':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/TextileOut'
+        '400':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Bad Request
+        '401':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Unauthorized
+        '403':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Forbidden
+        '404':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Not Found
+        '413':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Request Entity Too Large
+        '422':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Unprocessable Entity
+        '429':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Too Many Requests
+  /textiles/{job_id}:
+    get:
+      tags:
+      - textiles
+      summary: One of your textile jobs
+      operationId: get_textile_textiles__job_id__get
+      parameters:
+      - name: job_id
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Job Id
+      - name: x-api-key
+        in: header
+        required: false
+        schema:
+          anyOf:
+          - type: string
+          - type: 'null'
+          description: API key (`yarnfit apikey create NAME`)
+          title: X-Api-Key
+        description: API key (`yarnfit apikey create NAME`)
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/TextileOut'
+        '400':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Bad Request
+        '401':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Unauthorized
+        '403':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Forbidden
+        '404':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Not Found
+        '413':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Request Entity Too Large
+        '422':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Unprocessable Entity
+        '429':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Too Many Requests
+    delete:
+      tags:
+      - textiles
+      summary: Delete a textile job and its files
+      operationId: delete_textile_textiles__job_id__delete
+      parameters:
+      - name: job_id
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Job Id
+      - name: x-api-key
+        in: header
+        required: false
+        schema:
+          anyOf:
+          - type: string
+          - type: 'null'
+          description: API key (`yarnfit apikey create NAME`)
+          title: X-Api-Key
+        description: API key (`yarnfit apikey create NAME`)
+      responses:
+        '204':
+          description: Successful Response
+        '400':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Bad Request
+        '401':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Unauthorized
+        '403':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Forbidden
+        '404':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Not Found
+        '413':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Request Entity Too Large
+        '422':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Unprocessable Entity
+        '429':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Too Many Requests
+  /textiles/{job_id}/geometry:
+    get:
+      tags:
+      - textiles
+      summary: The populated textile as one file (resumable)
+      operationId: get_textile_geometry_textiles__job_id__geometry_get
+      parameters:
+      - name: job_id
+        in: path
+        required: true
+        schema:
+          type: string
+          title: Job Id
+      - name: range
+        in: header
+        required: false
+        schema:
+          anyOf:
+          - type: string
+          - type: 'null'
+          description: bytes=FIRST-LAST, FIRST- or -SUFFIX
+          title: Range
+        description: bytes=FIRST-LAST, FIRST- or -SUFFIX
+      - name: if-range
+        in: header
+        required: false
+        schema:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: If-Range
+      - name: if-none-match
+        in: header
+        required: false
+        schema:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: If-None-Match
+      - name: x-api-key
+        in: header
+        required: false
+        schema:
+          anyOf:
+          - type: string
+          - type: 'null'
+          description: API key (`yarnfit apikey create NAME`)
+          title: X-Api-Key
+        description: API key (`yarnfit apikey create NAME`)
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema: {}
+            application/octet-stream: {}
+            text/plain: {}
+        '400':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Bad Request
+        '401':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Unauthorized
+        '403':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Forbidden
+        '404':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Not Found
+        '413':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Request Entity Too Large
+        '422':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Unprocessable Entity
+        '429':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Too Many Requests
+        '206':
+          description: the requested byte range
+        '304':
+          description: Not modified (If-None-Match matched the ETag)
+        '409':
+          description: the job has not succeeded (yet)
+        '416':
+          description: the range lies outside the file
   /health:
     get:
       tags:
@@ -1111,6 +1429,73 @@ components:
       required:
       - fibers
       title: Body_create_fit_fits_post
+    Body_create_textile_textiles_post:
+      properties:
+        curves:
+          type: string
+          format: binary
+          contentMediaType: application/octet-stream
+          title: Curves
+          description: 'yarn centre curves: BCC (PL, C0, BS), OBJ polylines or the authors'' txt; cm'
+        yarn:
+          anyOf:
+          - type: string
+            maxLength: 64
+          - type: 'null'
+          title: Yarn
+          description: yarn id for every curve
+        yarns:
+          anyOf:
+          - type: string
+            maxLength: 1000000
+          - type: 'null'
+          title: Yarns
+          description: 'JSON object curve index -> yarn id, e.g. {"0": "preset-silk1"}; overrides yarn
+            there'
+        scale:
+          anyOf:
+          - type: number
+            maximum: 1000.0
+            exclusiveMinimum: 0.0
+          - type: 'null'
+          title: Scale
+          description: cross-section scale of every yarn
+        yarn_radius:
+          anyOf:
+          - type: number
+            maximum: 100.0
+            exclusiveMinimum: 0.0
+          - type: 'null'
+          title: Yarn Radius
+          description: wanted yarn radius in cm (sets each yarn's scale; not with scale)
+        spacing:
+          type: number
+          maximum: 10.0
+          exclusiveMinimum: 1.0e-05
+          title: Spacing
+          description: vertex spacing along the fibers, cm
+          default: 0.01
+        seed:
+          type: integer
+          maximum: 9.223372036854776e+18
+          minimum: 0.0
+          title: Seed
+          default: 0
+        format:
+          type: string
+          maxLength: 20
+          title: Format
+          description: bcc, txt, obj, ply or mitsuba
+          default: bcc
+        perturb:
+          type: boolean
+          title: Perturb
+          description: the generator's radial perturbation
+          default: false
+      type: object
+      required:
+      - curves
+      title: Body_create_textile_textiles_post
     CheckOut:
       properties:
         ok:
@@ -1325,6 +1710,145 @@ components:
       - retry_after
       title: PreviewPending
       description: 'The preview is not rendered yet: ask again after ``retry_after`` seconds.'
+    RunOut:
+      properties:
+        start:
+          type: integer
+          title: Start
+          description: first curve of the run
+        stop:
+          type: integer
+          title: Stop
+          description: one past its last curve
+        yarn_id:
+          type: string
+          title: Yarn Id
+        scale:
+          type: number
+          title: Scale
+        seed:
+          type: integer
+          title: Seed
+      type: object
+      required:
+      - start
+      - stop
+      - yarn_id
+      - scale
+      - seed
+      title: RunOut
+    TextileOut:
+      properties:
+        id:
+          type: string
+          title: Id
+        state:
+          type: string
+          enum:
+          - queued
+          - running
+          - succeeded
+          - failed
+          title: State
+        format:
+          type: string
+          title: Format
+        curves:
+          type: integer
+          title: Curves
+        fibers:
+          type: integer
+          title: Fibers
+        vertices:
+          type: integer
+          title: Vertices
+        units:
+          type: integer
+          title: Units
+        units_done:
+          type: integer
+          title: Units Done
+        vertices_done:
+          type: integer
+          title: Vertices Done
+        bytes:
+          type: integer
+          title: Bytes
+          description: bytes of the file computed so far (header and finished units)
+        total_bytes:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: Total Bytes
+          description: the file's exact size, when known
+        progress:
+          type: number
+          title: Progress
+        eta_s:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Eta S
+          description: seconds left, from the rate so far
+        reason:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Reason
+        spacing:
+          type: number
+          title: Spacing
+        perturb:
+          type: boolean
+          title: Perturb
+        runs:
+          items:
+            $ref: '#/components/schemas/RunOut'
+          type: array
+          title: Runs
+        upload:
+          type: string
+          title: Upload
+        created_at:
+          type: string
+          format: date-time
+          title: Created At
+        started_at:
+          anyOf:
+          - type: string
+            format: date-time
+          - type: 'null'
+          title: Started At
+        finished_at:
+          anyOf:
+          - type: string
+            format: date-time
+          - type: 'null'
+          title: Finished At
+      type: object
+      required:
+      - id
+      - state
+      - format
+      - curves
+      - fibers
+      - vertices
+      - units
+      - units_done
+      - vertices_done
+      - bytes
+      - total_bytes
+      - progress
+      - eta_s
+      - reason
+      - spacing
+      - perturb
+      - runs
+      - upload
+      - created_at
+      - started_at
+      - finished_at
+      title: TextileOut
     UploadOut:
       properties:
         role:

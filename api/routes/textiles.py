@@ -259,7 +259,7 @@ def _validated(blobs: BlobStore, upload_key: str, name: str, session: Session, f
         textiles = run_textiles(curves, {"spacing": form["spacing"], "perturb": form["perturb"],
                                          "runs": runs})
     except FormatError as exc:
-        msg = str(exc).replace(str(path), name)
+        msg = str(exc).replace(str(path), name).removeprefix("input: ")  # the core's name for bytes
         raise ApiError(422, "bad_file", f"curves: {msg if msg.startswith(name) else f'{name}: {msg}'}",
                        "curves") from None
     except ParameterError as exc:

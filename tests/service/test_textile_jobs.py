@@ -1,0 +1,289 @@
+"""Textile jobs through the real service: the API in process, real Celery worker processes,
+PostgreSQL and Redis.
+
+The reference is the command line: ``yarnfit textile`` on the same curves and settings
+writes the file the service's units must add up to, byte for byte (no tolerance: both
+run the same generator and encoder, so any difference is a defect). Leases of 3 s and
+a sweep every second keep the recovery of a killed worker's unit quick.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from datetime import datetime
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fastapi.testclient import TestClient
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+from workerproc import WorkerProcess, service_env, wait_for
+
+from core.formats.bcc import BccEncoder
+from store.db import make_engine
+from store.migrate import upgrade
+from store.models import TextileJob, TextileUnit
+from store.settings import Settings
+
+pytestmark = [pytest.mark.service, pytest.mark.slow]
+
+YARNFIT = str(Path(sys.executable).with_name("yarnfit"))
+LEASE_S = 3
+UNIT_VERTICES = 40_000
+JOB_TIMEOUT_S = 180.0  # about a million vertices; the machine is shared
+
+
+def chain_knit(n_loops: int, radius: float = 0.3) -> bytes:
+    """A chain of interlocking closed loops (Catmull-Rom control points) as a BCC ``C0`` file (cm)."""
+    t = np.linspace(0, 2 * np.pi, 16, endpoint=False)
+    loops = []
+    for i in range(n_loops):
+        u, v = radius * np.cos(t), radius * np.sin(t)
+        centre = np.array([1.5 * radius * i, 0.0, 0.0])
+        plane = (u, v, 0 * t) if i % 2 == 0 else (u, 0 * t, v)
+        loops.append(np.column_stack(plane) + centre)
+    counts = np.full(n_loops, len(t))
+    enc = BccEncoder(counts, np.ones(n_loops, bool), curve_type="C0")
+    return enc.header() + enc.body(np.concatenate(loops)) + b"".join(enc.footer())
+
+
+@pytest.fixture(scope="module")
+def settings(pg_schema_url, redis_url, tmp_path_factory) -> Settings:
+    upgrade(pg_schema_url)
+    return Settings(home=tmp_path_factory.mktemp("home"), database_url=pg_schema_url, broker_url=redis_url,
+                    lease_seconds=LEASE_S, sweep_interval_s=1.0, rate_limit_per_minute=0,
+                    textile_unit_vertices=UNIT_VERTICES)
+
+
+@pytest.fixture(scope="module")
+def api(settings):
+    from api.main import create_app
+
+    with TestClient(create_app(settings)) as c:
+        yield c
+
+
+@pytest.fixture(scope="module")
+def key(settings) -> str:
+    from api.keys import new_secret
+    from store.db import session_scope
+    from store.models import ApiKey
+
+    secret, prefix, digest = new_secret()
+    engine = make_engine(settings.database_url)
+    with session_scope(engine) as s:
+        s.add(ApiKey(name="textile-tests", key_hash=digest, prefix=prefix))
+    engine.dispose()
+    return secret
+
+
+@pytest.fixture(scope="module")
+def engine(settings):
+    eng = make_engine(settings.database_url)
+    yield eng
+    eng.dispose()
+
+
+@pytest.fixture(scope="module")
+def knit(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("knit") / "chain.bcc"
+    path.write_bytes(chain_knit(8))
+    return path
+
+
+@pytest.fixture()
+def workers(settings, tmp_path):
+    """Start real worker processes with ``start(name)``; all are stopped after the test."""
+    started: list[WorkerProcess] = []
+
+    def start(name: str) -> WorkerProcess:
+        w = WorkerProcess(service_env(settings), tmp_path / f"{name}.log", name)
+        started.append(w)
+        return w
+
+    yield start
+    for w in started:
+        w.stop()
+        print(f"--- log of worker {w.name} (last lines) ---")
+        print("\n".join(w.log().splitlines()[-30:]))
+
+
+def cli_textile(curves: Path, out: Path, fmt: str, seed: int, spacing: float) -> bytes:
+    subprocess.run([YARNFIT, "textile", str(curves), "cotton1", "--spacing", str(spacing), "--seed",
+                    str(seed), "--format", fmt, "-o", str(out), "-q"], check=True)
+    return out.read_bytes()
+
+
+def post(api, key, path: Path, **form):
+    data = {"yarn": "preset-cotton1", **{k: str(v) for k, v in form.items()}}
+    with open(path, "rb") as fh:
+        return api.post("/textiles", headers={"X-API-Key": key}, files={"curves": (path.name, fh)}, data=data)
+
+
+def finished(api, key, job_id: str) -> dict:
+    def state():
+        job = api.get(f"/textiles/{job_id}", headers={"X-API-Key": key}).json()
+        return job["state"] in ("succeeded", "failed") and job
+
+    return wait_for(state, JOB_TIMEOUT_S, f"textile job {job_id} to finish", step=0.2)
+
+
+def units_of(engine, job_id: str) -> list[TextileUnit]:
+    with Session(engine, expire_on_commit=False) as s:
+        return list(s.scalars(select(TextileUnit).where(TextileUnit.job_id == job_id)
+                              .order_by(TextileUnit.index)))
+
+
+def stored_blobs(settings) -> set[str]:
+    return {p.name for p in Path(settings.blob_dir).glob("*/*") if p.suffix != ".part"}
+
+
+def referenced_blobs(engine) -> set[str]:
+    with Session(engine) as s:
+        keys = set()
+        for job in s.scalars(select(TextileJob)):
+            keys |= {job.upload_blob, job.plan_blob, job.header_blob}
+        keys |= set(s.scalars(select(TextileUnit.blob_key).where(TextileUnit.blob_key.is_not(None))))
+    return keys
+
+
+def test_two_workers_give_the_bytes_of_the_command_line(api, key, engine, settings, knit, workers, tmp_path):
+    a, b = workers("wa"), workers("wb")
+    a.wait_ready()
+    b.wait_ready()
+    posted = post(api, key, knit, seed=7, spacing=0.02, format="bcc")
+    assert posted.status_code == 202, posted.text
+    job = posted.json()
+    assert job["units"] > 4 and job["curves"] == 8 and job["total_bytes"] is not None
+    done = finished(api, key, job["id"])
+    assert done["state"] == "succeeded", done["reason"]
+    took = datetime.fromisoformat(done["finished_at"]) - datetime.fromisoformat(done["created_at"])
+    print(f"\n{done['vertices']} vertices in {done['units']} units: {took.total_seconds():.1f} s")
+    assert done["units_done"] == done["units"] and done["vertices_done"] == done["vertices"]
+    got = api.get(f"/textiles/{job['id']}/geometry", headers={"X-API-Key": key})
+    assert got.status_code == 200
+    assert int(got.headers["content-length"]) == len(got.content) == done["total_bytes"]
+    want = cli_textile(knit, tmp_path / "ref.bcc", "bcc", seed=7, spacing=0.02)
+    assert got.content == want
+    assert done["vertices"] == int(np.frombuffer(want[16:24], "<u8")[0])
+    again = api.get(f"/textiles/{job['id']}/geometry",
+                    headers={"X-API-Key": key, "If-None-Match": got.headers["etag"]})
+    assert again.status_code == 304
+
+    # a ranged download resumed in the middle equals the whole
+    url, total = f"/textiles/{job['id']}/geometry", len(want)
+    mid = total // 2 + 12345
+    first = api.get(url, headers={"X-API-Key": key, "Range": f"bytes=0-{mid - 1}"})
+    rest = api.get(url, headers={"X-API-Key": key, "Range": f"bytes={mid}-", "If-Range": got.headers["etag"]})
+    assert (first.status_code, rest.status_code) == (206, 206)
+    assert rest.headers["content-range"] == f"bytes {mid}-{total - 1}/{total}"
+    assert int(rest.headers["content-length"]) == total - mid
+    assert first.content + rest.content == want
+    tail = api.get(url, headers={"X-API-Key": key, "Range": "bytes=-100"})
+    assert tail.status_code == 206 and tail.content == want[-100:]
+    stale = api.get(url, headers={"X-API-Key": key, "Range": f"bytes={mid}-", "If-Range": '"other"'})
+    assert stale.status_code == 200 and stale.content == want
+    beyond = api.get(url, headers={"X-API-Key": key, "Range": f"bytes={total}-"})
+    assert beyond.status_code == 416 and beyond.headers["content-range"] == f"bytes */{total}"
+
+    # delete removes the job and every blob it made
+    before = stored_blobs(settings)
+    mine = {u.blob_key for u in units_of(engine, job["id"])}
+    assert mine <= before
+    assert api.delete(f"/textiles/{job['id']}", headers={"X-API-Key": key}).status_code == 204
+    assert api.get(f"/textiles/{job['id']}", headers={"X-API-Key": key}).status_code == 404
+    assert not (mine & stored_blobs(settings))
+    assert stored_blobs(settings) == referenced_blobs(engine)
+
+
+def _holder_pid(engine, job_id: str) -> int | None:
+    """The pool process holding a running unit, once at least one unit of the job is done."""
+    units = units_of(engine, job_id)
+    running = [u for u in units if u.state == "running" and u.lease_owner]
+    if not running or not any(u.state == "done" for u in units):
+        return None
+    return int(running[0].lease_owner.split(":")[1])
+
+
+def _parent_pid(pid: int) -> int:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("PPid:"):
+            return int(line.split()[1])
+    raise LookupError(pid)
+
+
+def test_a_worker_killed_mid_job_loses_no_unit_and_duplicates_none(api, key, engine, settings, knit, workers,
+                                                                    tmp_path):
+    a, b = workers("ka"), workers("kb")
+    a.wait_ready()
+    b.wait_ready()
+    posted = post(api, key, knit, seed=11, spacing=0.02, format="txt")
+    assert posted.status_code == 202, posted.text
+    job_id = posted.json()["id"]
+    pid = wait_for(lambda: _holder_pid(engine, job_id), JOB_TIMEOUT_S, "a unit running after one is done",
+                   step=0.02)
+    victim = a if _parent_pid(pid) == a.proc.pid else b
+    victim.kill()
+    done = finished(api, key, job_id)
+    assert done["state"] == "succeeded", done["reason"]
+    units = units_of(engine, job_id)
+    assert all(u.state == "done" and u.blob_key for u in units)
+    assert done["units_done"] == len(units) and done["vertices_done"] == done["vertices"]
+    assert max(u.attempts for u in units) >= 2  # the killed worker's unit was redone
+    assert len({u.blob_key for u in units}) == len(units)
+    assert stored_blobs(settings) == referenced_blobs(engine)  # no second copy of any unit
+    got = api.get(f"/textiles/{job_id}/geometry", headers={"X-API-Key": key})
+    assert got.content == cli_textile(knit, tmp_path / "ref.txt", "txt", seed=11, spacing=0.02)
+
+
+def _obj(points, closed_last=False) -> bytes:
+    lines = [f"v {x} {y} {z}" for x, y, z in points]
+    return ("\n".join(lines) + "\nl " + " ".join(str(i + 1) for i in range(len(points))) + "\n").encode()
+
+
+BAD_FILES = [
+    ("empty.bcc", b"", 422, "empty"),
+    ("noise.dat", bytes(range(256)) * 4, 422, "expected the number of curves"),
+    ("short.bcc", chain_knit(2)[:-12], 422, "but the file has"),
+    ("nan.bcc", chain_knit(2).replace(np.float32(0.3).tobytes(), np.float32("nan").tobytes(), 1), 422,
+     "non-finite"),
+    ("repeat.obj", _obj([(0, 0, 0), (1, 0, 0), (1, 0, 0), (2, 0, 0)]), 422, "repeats point 1 at 2"),
+    ("one.txt", b"1\n1\n0 0 0\n", 422, "has 1 point(s)"),
+]
+
+
+@pytest.mark.parametrize("name,data,status,words", BAD_FILES, ids=[b[0] for b in BAD_FILES])
+def test_bad_curves_files_are_refused_naming_the_problem(api, key, engine, settings, tmp_path, name, data,
+                                                         status, words):
+    before = stored_blobs(settings)
+    path = tmp_path / name
+    path.write_bytes(data)
+    r = post(api, key, path)
+    assert r.status_code == status, r.text
+    msg = r.json()["error"]["message"]
+    assert words in msg and (name in msg or not data), msg
+    assert stored_blobs(settings) == before  # nothing kept, nothing queued
+
+
+def test_bad_options_and_limits_are_refused(api, key, settings, knit, tmp_path):
+    from api.main import create_app
+
+    cases = [({"yarn": "no-such-yarn"}, 422, "no yarn with id 'no-such-yarn'"),
+             ({"yarns": json.dumps({"99": "preset-silk1"})}, 422, "99"),
+             ({"yarns": "{not json"}, 422, "not JSON"),
+             ({"format": "stl"}, 422, "unknown geometry format"),
+             ({"scale": 0.5, "yarn_radius": 0.02}, 422, "not both")]
+    for form, status, words in cases:
+        r = post(api, key, knit, **form)
+        assert r.status_code == status and words in r.json()["error"]["message"], (form, r.text)
+    tight = settings.model_copy(update={"max_textile_curves": 4, "max_textile_vertices": 10_000})
+    with TestClient(create_app(tight)) as small:
+        r = post(small, key, knit)
+        assert r.status_code == 413 and "8 yarn curves are more than the limit of 4" in r.text
+        few = tmp_path / "two.bcc"
+        few.write_bytes(chain_knit(2))
+        r = post(small, key, few)
+        assert r.status_code == 413 and "more than the limit of 10000" in r.json()["error"]["message"]
