@@ -1,0 +1,6 @@
+"""The client tests reuse the dashboard tests' live service (``tests/dashboard/liveserver.py``)."""
+
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "dashboard"))
