@@ -831,10 +831,12 @@ paths:
         schema:
           type: string
           maxLength: 20
-          description: bcc, txt, obj, ply or mitsuba
+          description: bcc, txt, obj, ply, mitsuba, usd (OpenUSD BasisCurves, .usdc) or usda (the same
+            as text)
           default: bcc
           title: Format
-        description: bcc, txt, obj, ply or mitsuba
+        description: bcc, txt, obj, ply, mitsuba, usd (OpenUSD BasisCurves, .usdc) or usda (the same as
+          text)
       - name: if-none-match
         in: header
         required: false

@@ -9,11 +9,12 @@ units by :func:`core.textile.split_plan`. The file is::
 
     header + unit 0 + unit 1 + ... + unit n-2 + trailer (unit n-1)
 
-where the header is built from the whole plan's per-fiber counts, unit ``i``
-holds the encoded vertices ``start .. stop-1`` (an encoder of the whole
-file positioned at ``start``, so the bytes are those the single-process
-writer puts there) and the last unit is the format's trailer (OBJ ``l``
-lines, PLY curve records; empty for BCC and the other text formats).
+made by :func:`core.export.export`'s parts: the header is built from the
+whole plan's per-fiber counts, unit ``i`` holds the part of vertices
+``start .. stop-1`` (the bytes the single-process writer puts there) and the
+last unit is the format's footer (OBJ ``l`` lines, PLY curve records; empty
+for BCC and the other text formats). USD files are written whole, so textile
+jobs write the other formats.
 
 The ``textile_units`` rows are the ledger, as ``fit_jobs`` rows are for
 fits (:mod:`worker.ledger`); the queue carries ``(job id, unit index)`` only:
@@ -44,9 +45,9 @@ from celery.signals import worker_ready, worker_shutdown
 from sqlalchemy import Engine, and_, func, or_, select, update
 from sqlalchemy.orm import Session
 
-from core import formats
 from core.curves import Curves
 from core.errors import YarnfitError
+from core.export import Geometry, GeometryFile
 from core.generate.random import MAX_SEED
 from core.model import YarnParams
 from core.textile import Unit, load_centre_curves, make_textile, plan_textile, split_plan, unit_chunks
@@ -105,12 +106,14 @@ class PlannedUnit:
 
 @dataclass(frozen=True)
 class JobPlan:
-    """Every unit of a job and the per-fiber arrays the header and trailer are built from."""
+    """Every unit of a job and the per-fiber arrays its file is built from: vertex ``counts``,
+    ``ply``, ``kind`` (:func:`core.export.fiber_kinds`) and the centre ``curve`` each follows."""
 
     units: list[PlannedUnit]
     counts: np.ndarray
     ply: np.ndarray
     kind: np.ndarray
+    curve: np.ndarray
 
     @property
     def n_vertices(self) -> int:
@@ -118,7 +121,7 @@ class JobPlan:
 
     @property
     def arrays(self) -> dict[str, np.ndarray]:
-        return {"counts": self.counts, "ply": self.ply, "kind": self.kind}
+        return {"counts": self.counts, "ply": self.ply, "kind": self.kind, "curve": self.curve}
 
     def arrays_npz(self) -> bytes:
         buf = io.BytesIO()
@@ -132,47 +135,66 @@ def plan_job(textiles: list[Textile], unit_vertices: int, max_vertices: int) -> 
 
     Raises :class:`core.errors.ParameterError` for settings the generator refuses.
     """
-    units, counts, ply, kind = [], [], [], []
-    offset = 0
+    units, parts = [], []
+    offset = first_curve = 0
     for r, textile in enumerate(textiles):
         plan = plan_textile(textile.centre, textile.params, spacing=textile.spacing, seed=textile.seed,
                             scale=textile.scale, perturb=textile.perturb, max_vertices=max_vertices)
         for u in split_plan(plan, unit_vertices):
             units.append(PlannedUnit(r, u.to_json(), offset + u.start, offset + u.stop))
-        counts.append(plan.counts)
-        ply.append(plan.ply)
-        kind.append(plan.kind)
+        parts.append((plan.counts, plan.ply, plan.fiber_kind, plan.yarn + first_curve))
         offset += plan.n_points
+        first_curve += len(textile)
     units.append(PlannedUnit(TRAILER_RUN, {}, offset, offset))
-    return JobPlan(units, np.concatenate(counts).astype(np.int64), np.concatenate(ply), np.concatenate(kind))
+    counts, ply, kind, curve = (np.concatenate(x) for x in zip(*parts))
+    return JobPlan(units, counts.astype(np.int64), ply, kind, curve.astype(np.int64))
 
 
-def _encoder_at(fmt: str, arrays, position: int):
-    """An encoder of the whole file whose next vertex is ``position`` (its header already written)."""
-    opts = {"ply": arrays["ply"], "kind": arrays["kind"]} if fmt == "ply" else {}
-    enc = formats._encoder(arrays["counts"], None, fmt, opts)
-    pieces = enc.pieces
-    pieces.position = position
-    pieces.next_curve = int(np.searchsorted(pieces.offsets[:-1], position, side="left"))
-    return enc
+class _Sequential:
+    """``points(a, b)`` over a unit's vertices, read in order from :func:`core.textile.unit_chunks`."""
+
+    def __init__(self, textile: Textile, unit: Unit, start: int):
+        self.chunks = unit_chunks(textile, unit)
+        self.position, self.left = start, np.empty((0, 3))
+
+    def __call__(self, a: int, b: int) -> np.ndarray:
+        if a != self.position:
+            raise ValueError(f"unit vertices are read in order: asked for {a}, next is {self.position}")
+        parts, have = [self.left], len(self.left)
+        while have < b - a:
+            block = next(self.chunks)
+            parts.append(block)
+            have += len(block)
+        rows = np.concatenate(parts)
+        self.left, self.position = rows[b - a:], b
+        return rows[:b - a]
+
+
+def _no_points(a: int, b: int) -> np.ndarray:
+    raise ValueError("the header and trailer of a textile job need no vertices")
+
+
+def job_file(fmt: str, arrays, points=_no_points) -> GeometryFile:
+    """The job's file (:func:`core.export.export`'s :class:`~core.export.GeometryFile`) over the
+    plan's per-fiber arrays, its vertices from ``points(a, b)``."""
+    zeros = np.zeros(len(arrays["counts"]), np.int64)
+    return GeometryFile(Geometry(arrays["counts"], points, None, arrays["ply"], arrays["kind"],
+                                 arrays["curve"], zeros, ("yarn",)), fmt, {})
 
 
 def header_bytes(fmt: str, arrays) -> tuple[bytes, int | None]:
     """The file's header and the exact size of the whole file (None when the format does not fix it)."""
-    enc = _encoder_at(fmt, arrays, 0)
-    return enc.header(), enc.size()
+    file = job_file(fmt, arrays)
+    return file.header(), file.size
 
 
 def unit_bytes(fmt: str, arrays, textiles: list[Textile], unit: TextileUnit | PlannedUnit) -> Iterator[bytes]:
     """The encoded bytes of one unit, computed alone (see the module docstring)."""
-    enc = _encoder_at(fmt, arrays, unit.start)
     if unit.run == TRAILER_RUN:
-        yield from enc.footer()
+        yield job_file(fmt, arrays).footer()
         return
-    for block in unit_chunks(textiles[unit.run], Unit.from_json(unit.spec)):
-        out = enc.body(block)
-        if out:
-            yield out
+    points = _Sequential(textiles[unit.run], Unit.from_json(unit.spec), unit.start)
+    yield from job_file(fmt, arrays, points).part(unit.start, unit.stop)
 
 
 # -- the ledger -----------------------------------------------------------------------------
@@ -369,7 +391,7 @@ def _job_inputs(job: TextileJob, blobs: BlobStore) -> tuple:
         _inputs.clear()
         curves = load_centre_curves(blobs.path(job.upload_blob), job.options["spacing"], name=job.upload_name)
         with np.load(blobs.path(job.plan_blob)) as npz:
-            arrays = {k: npz[k] for k in ("counts", "ply", "kind")}
+            arrays = {k: npz[k] for k in ("counts", "ply", "kind", "curve")}
         _inputs[job.id] = (run_textiles(curves, job.options), arrays)
     return _inputs[job.id]
 

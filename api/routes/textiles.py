@@ -24,7 +24,7 @@ from sqlalchemy.orm import Session
 
 from api.deps import BlobsDep, CurrentKey, SessionDep, SettingsDep
 from api.errors import ERROR_RESPONSES, ApiError
-from core import formats
+from core import export, formats
 from core.errors import FormatError, ParameterError
 from core.generate import vertex_bound
 from core.model import YarnParams
@@ -193,6 +193,9 @@ def create_textile(
 ) -> TextileOut:
     from worker.textile_tasks import enqueue_unit, header_bytes, plan_job
 
+    if format in ("usd", "usda"):
+        raise ApiError(422, "invalid", "format: USD files are written whole and cannot be assembled from "
+                       f"work units; textile jobs write {', '.join(formats.FORMATS)}", "format")
     if format not in formats.FORMATS:
         raise ApiError(422, "invalid", f"format: unknown geometry format {format!r}; the formats are "
                        f"{', '.join(formats.FORMATS)}", "format")
@@ -348,7 +351,7 @@ def get_textile_geometry(
     fmt = job.format
     session.close()  # no database connection is held while the file streams
     headers = {"ETag": etag, "Accept-Ranges": "bytes", "Cache-Control": "private, max-age=0, must-revalidate",
-               "Content-Disposition": f'attachment; filename="{name}_fibers{formats.EXTENSIONS[fmt]}"'}
+               "Content-Disposition": f'attachment; filename="{name}_fibers{export.EXTENSIONS[fmt]}"'}
     if if_none_match and (if_none_match.strip() == "*" or etag in
                           [t.strip().removeprefix("W/") for t in if_none_match.split(",")]):
         return Response(status_code=304, headers=headers)
@@ -360,7 +363,7 @@ def get_textile_geometry(
         headers["Content-Range"] = f"bytes {first}-{last}/{total}"
     headers["Content-Length"] = str(max(0, last - first + 1))
     return StreamingResponse(_file_bytes(blobs, parts, first, last), status_code=status, headers=headers,
-                             media_type=formats.MEDIA_TYPES.get(fmt, "application/octet-stream"))
+                             media_type=export.MEDIA_TYPES[fmt])
 
 
 @router.delete("/textiles/{job_id}", status_code=204, summary="Delete a textile job and its files")

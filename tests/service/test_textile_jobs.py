@@ -275,6 +275,7 @@ def test_bad_options_and_limits_are_refused(api, key, settings, knit, tmp_path):
              ({"yarns": json.dumps({"99": "preset-silk1"})}, 422, "99"),
              ({"yarns": "{not json"}, 422, "not JSON"),
              ({"format": "stl"}, 422, "unknown geometry format"),
+             ({"format": "usd"}, 422, "USD files are written whole"),
              ({"scale": 0.5, "yarn_radius": 0.02}, 422, "not both")]
     for form, status, words in cases:
         r = post(api, key, knit, **form)
