@@ -92,6 +92,7 @@ def _tree_cpu(root: int) -> float:
 def service(args: argparse.Namespace) -> dict:
     """POST the curves to a real ``yarnfit serve --concurrency 2`` (API + one embedded worker),
     follow the job and download the file: seconds from the POST to the last byte."""
+    import shutil
     import signal
     import tempfile
     import time
@@ -154,6 +155,7 @@ def service(args: argparse.Namespace) -> dict:
     finally:
         os.killpg(serve.pid, signal.SIGTERM)
         serve.wait(60)
+        shutil.rmtree(home, ignore_errors=True)
     return {"n": status["vertices"], "units": status["units"], "seconds": dt, "cpu": cpu, "bytes": nbytes,
             "curves": status["curves"], "load": os.getloadavg()[0]}
 

@@ -288,3 +288,18 @@ def test_bad_options_and_limits_are_refused(api, key, settings, knit, tmp_path):
         few.write_bytes(chain_knit(2))
         r = post(small, key, few)
         assert r.status_code == 413 and "more than the limit of 10000" in r.json()["error"]["message"]
+
+
+def test_a_curve_to_yarn_map_makes_runs_with_their_own_seed_and_scale(api, key, knit):
+    from core.presets import load_preset
+    from worker.textile_tasks import yarn_radius
+
+    r = post(api, key, knit, seed=5, yarn_radius=0.02, yarns=json.dumps({"1": "preset-silk1"}))
+    assert r.status_code == 202, r.text
+    job = r.json()
+    runs = [(x["start"], x["stop"], x["yarn_id"], x["seed"]) for x in job["runs"]]
+    assert runs == [(0, 1, "preset-cotton1", 5), (1, 2, "preset-silk1", 6), (2, 8, "preset-cotton1", 7)]
+    for x in job["runs"]:
+        want = 0.02 / yarn_radius(load_preset(x["yarn_id"].removeprefix("preset-")))
+        assert x["scale"] == pytest.approx(want, rel=1e-12)
+    assert api.delete(f"/textiles/{job['id']}", headers={"X-API-Key": key}).status_code == 204
