@@ -40,13 +40,15 @@ class BlobStore:
             raise KeyError(f"not a blob key: {key!r}")
         return self.root / key[:2] / key
 
-    def put(self, stream: BinaryIO | Iterable[bytes], max_bytes: int | None = None) -> tuple[str, int, str]:
-        """Copy ``stream`` (a binary file or an iterable of byte chunks) into a new blob.
+    def put(self, stream: BinaryIO | Iterable[bytes], max_bytes: int | None = None,
+            key: str | None = None) -> tuple[str, int, str]:
+        """Copy ``stream`` (a binary file or an iterable of byte chunks) into a new blob
+        (under ``key`` when given: a fresh :meth:`new_key` recorded before the write).
 
         Returns ``(key, size, sha256 hex)``. Raises :class:`BlobTooLarge` (and keeps
         nothing) once more than ``max_bytes`` arrived; memory stays at one chunk.
         """
-        key = uuid.uuid4().hex
+        key = key or self.new_key()
         dest = self.path(key)
         dest.parent.mkdir(parents=True, exist_ok=True)
         tmp = dest.with_suffix(".part")
@@ -73,5 +75,13 @@ class BlobStore:
     def read_bytes(self, key: str) -> bytes:
         return self.path(key).read_bytes()
 
+    @staticmethod
+    def new_key() -> str:
+        """A fresh random blob key."""
+        return uuid.uuid4().hex
+
     def delete(self, key: str) -> None:
-        self.path(key).unlink(missing_ok=True)
+        """Remove blob ``key``, and what is left of a write of it that was cut short."""
+        path = self.path(key)
+        path.unlink(missing_ok=True)
+        path.with_suffix(".part").unlink(missing_ok=True)

@@ -243,6 +243,8 @@ class TextileUnit(Base):
     ``spec`` is :meth:`core.textile.Unit.to_json` within run ``run`` of the job's
     options; the unit is claimed with a lease, and its bytes are recorded once,
     by the holder of the lease (``blob_key`` set with ``state='done'``).
+    ``attempt_blob`` is the blob the current attempt writes, named at the claim,
+    so that the next claim removes what a killed attempt left.
     ``updated_at`` is also when its message was last sent (the sweep's clock).
     """
 
@@ -258,6 +260,7 @@ class TextileUnit(Base):
     attempts: Mapped[int] = mapped_column(Integer, default=0)
     lease_owner: Mapped[str | None] = mapped_column(String(200), default=None)
     lease_expires_at: Mapped[datetime | None] = mapped_column(default=None)
+    attempt_blob: Mapped[str | None] = mapped_column(String(128), default=None)
     blob_key: Mapped[str | None] = mapped_column(String(128), default=None)
     size: Mapped[int | None] = mapped_column(BigInteger, default=None)
     sha256: Mapped[str | None] = mapped_column(String(64), default=None)

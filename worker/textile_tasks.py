@@ -21,7 +21,8 @@ fits (:mod:`worker.ledger`); the queue carries ``(job id, unit index)`` only:
 
 * :func:`claim_unit` takes a unit with a lease in one conditional ``UPDATE``
   (queued, or running under an expired lease), so of two workers holding the
-  same message exactly one computes it;
+  same message exactly one computes it; the claim names the blob the attempt
+  will write and removes the one a killed attempt left;
 * :func:`complete_unit` records the unit's blob and counts it on the job in
   one transaction guarded by the lease owner: a unit's output is written
   once, and a worker that lost its lease deletes its blob;
@@ -204,31 +205,40 @@ def _takeable(now: datetime):
                and_(TextileUnit.state == "running", TextileUnit.lease_expires_at < now))
 
 
-def claim_unit(engine: Engine, job_id: str, index: int, owner: str, lease_seconds: float) -> bool:
-    """Take unit ``index`` of job ``job_id`` for ``owner``; False when it is done, held by a live
-    worker, out of attempts, or its job is finished or gone."""
+def claim_unit(engine: Engine, blobs: BlobStore, job_id: str, index: int, owner: str,
+               lease_seconds: float) -> str | None:
+    """Take unit ``index`` of job ``job_id`` for ``owner``; returns the key of the blob this attempt
+    writes, or None when the unit is done, held by a live worker, out of attempts, or its job is
+    finished or gone. The blob a previous attempt was writing (its worker died) is removed."""
     now = utcnow()
+    key = BlobStore.new_key()
     with Session(engine) as session:
+        previous = session.scalar(select(TextileUnit.attempt_blob).where(TextileUnit.job_id == job_id,
+                                                                         TextileUnit.index == index))
         live = select(TextileJob.id).where(TextileJob.id == job_id,
                                            TextileJob.state.in_(("queued", "running"))).scalar_subquery()
+        same_attempt = (TextileUnit.attempt_blob.is_(None) if previous is None
+                        else TextileUnit.attempt_blob == previous)
         taken = session.execute(
             update(TextileUnit)
             .where(TextileUnit.job_id == live, TextileUnit.index == index,
-                   TextileUnit.attempts < MAX_UNIT_ATTEMPTS, _takeable(now))
-            .values(state="running", lease_owner=owner, attempts=TextileUnit.attempts + 1,
+                   TextileUnit.attempts < MAX_UNIT_ATTEMPTS, _takeable(now), same_attempt)
+            .values(state="running", lease_owner=owner, attempts=TextileUnit.attempts + 1, attempt_blob=key,
                     lease_expires_at=now + timedelta(seconds=lease_seconds), updated_at=now)
             .execution_options(synchronize_session=False)
         ).rowcount
         if taken != 1:
             session.rollback()
-            return False
+            return None
         session.execute(
             update(TextileJob).where(TextileJob.id == job_id, TextileJob.state == "queued")
             .values(state="running", started_at=func.coalesce(TextileJob.started_at, now))
             .execution_options(synchronize_session=False)
         )
         session.commit()
-    return True
+    if previous is not None:
+        blobs.delete(previous)
+    return key
 
 
 def complete_unit(engine: Engine, job_id: str, index: int, owner: str, blob: tuple[str, int, str],
@@ -293,20 +303,6 @@ def _fail_job(engine: Engine, job_id: str, reason: str) -> None:
         session.commit()
 
 
-def _release(engine: Engine, job_id: str, index: int, owner: str) -> bool:
-    """Put ``owner``'s unit back in the queue (after an internal error); False when it lost the lease."""
-    with Session(engine) as session:
-        moved = session.execute(
-            update(TextileUnit)
-            .where(TextileUnit.job_id == job_id, TextileUnit.index == index, TextileUnit.state == "running",
-                   TextileUnit.lease_owner == owner)
-            .values(state="queued", lease_owner=None, lease_expires_at=None, updated_at=utcnow())
-            .execution_options(synchronize_session=False)
-        ).rowcount
-        session.commit()
-    return moved == 1
-
-
 def enqueue_unit(job_id: str, index: int, celery=None, countdown: float | None = None) -> bool:
     """Send unit ``index`` of ``job_id`` to the textile queue; False (logged) when the broker is
     unreachable (the unit stays queued in the ledger and a worker's sweep sends it again)."""
@@ -369,6 +365,7 @@ def sweep(engine: Engine, celery=None, grace_s: float = 15.0, now: datetime | No
 
 
 def _touch(engine: Engine, job_id: str, index: int, now: datetime, *conditions) -> bool:
+    """Put unit ``index`` back to ``queued`` (sent at ``now``) if ``conditions`` hold; True when it did."""
     with Session(engine) as session:
         moved = session.execute(
             update(TextileUnit).where(TextileUnit.job_id == job_id, TextileUnit.index == index, *conditions)
@@ -402,9 +399,10 @@ def run_unit(job_id: str, index: int, settings: Settings | None = None) -> str:
     settings = settings or get_settings()
     engine = get_engine(settings.database_url)
     owner = new_lease_owner()
-    if not claim_unit(engine, job_id, index, owner, settings.lease_seconds):
-        return "skipped"
     blobs = BlobStore(settings.blob_dir)
+    key = claim_unit(engine, blobs, job_id, index, owner, settings.lease_seconds)
+    if key is None:
+        return "skipped"
     started = time.monotonic()
     try:
         with Session(engine, expire_on_commit=False) as session:
@@ -414,7 +412,7 @@ def run_unit(job_id: str, index: int, settings: Settings | None = None) -> str:
                 return "skipped"
             session.expunge_all()
         textiles, arrays = _job_inputs(job, blobs)
-        blob = blobs.put(unit_bytes(job.format, arrays, textiles, unit))
+        blob = blobs.put(unit_bytes(job.format, arrays, textiles, unit), key=key)
     except YarnfitError as exc:
         _fail_job(engine, job_id, f"work unit {index}: {exc}")
         log.info("textile job %s failed at unit %d: %s", job_id, index, exc)
@@ -424,7 +422,8 @@ def run_unit(job_id: str, index: int, settings: Settings | None = None) -> str:
         if _attempts(engine, job_id, index) >= MAX_UNIT_ATTEMPTS:
             _fail_job(engine, job_id, f"work unit {index}: internal error: {type(exc).__name__}: {exc}")
             return "failed"
-        if _release(engine, job_id, index, owner):
+        if _touch(engine, job_id, index, utcnow(), TextileUnit.state == "running",
+                  TextileUnit.lease_owner == owner):  # back to the queue, tried again shortly
             enqueue_unit(job_id, index, countdown=2.0)
         return "retry"
     if not complete_unit(engine, job_id, index, owner, blob, unit.stop - unit.start,

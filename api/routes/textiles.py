@@ -370,8 +370,8 @@ def get_textile_geometry(
 def delete_textile(job_id: str, session: SessionDep, blobs: BlobsDep, key: CurrentKey) -> Response:
     job = _own_job(session, job_id, key)
     keys = [job.upload_blob, job.plan_blob, job.header_blob]
-    keys += session.scalars(select(TextileUnit.blob_key).where(TextileUnit.job_id == job.id,
-                                                               TextileUnit.blob_key.is_not(None))).all()
+    keys += session.scalars(select(TextileUnit.attempt_blob).where(TextileUnit.job_id == job.id,
+                                                                   TextileUnit.attempt_blob.is_not(None))).all()
     session.delete(job)
     session.commit()
     for k in keys:

@@ -65,6 +65,7 @@ def upgrade() -> None:
         sa.Column("attempts", sa.Integer(), nullable=False),
         sa.Column("lease_owner", sa.String(200), nullable=True),
         sa.Column("lease_expires_at", TS, nullable=True),
+        sa.Column("attempt_blob", sa.String(128), nullable=True),
         sa.Column("blob_key", sa.String(128), nullable=True),
         sa.Column("size", BIG, nullable=True),
         sa.Column("sha256", sa.String(64), nullable=True),

@@ -20,7 +20,7 @@ import pytest
 from fastapi.testclient import TestClient
 from sqlalchemy import select
 from sqlalchemy.orm import Session
-from workerproc import WorkerProcess, service_env, wait_for
+from workerproc import WorkerProcess, parent_pid, service_env, wait_for
 
 from core.formats.bcc import BccEncoder
 from store.db import make_engine
@@ -146,7 +146,7 @@ def referenced_blobs(engine) -> set[str]:
         keys = set()
         for job in s.scalars(select(TextileJob)):
             keys |= {job.upload_blob, job.plan_blob, job.header_blob}
-        keys |= set(s.scalars(select(TextileUnit.blob_key).where(TextileUnit.blob_key.is_not(None))))
+        keys |= set(s.scalars(select(TextileUnit.attempt_blob).where(TextileUnit.attempt_blob.is_not(None))))
     return keys
 
 
@@ -199,42 +199,42 @@ def test_two_workers_give_the_bytes_of_the_command_line(api, key, engine, settin
     assert stored_blobs(settings) == referenced_blobs(engine)
 
 
-def _holder_pid(engine, job_id: str) -> int | None:
-    """The pool process holding a running unit, once at least one unit of the job is done."""
+def _held_unit(engine, job_id: str) -> TextileUnit | None:
+    """A unit running under a lease, once at least one unit of the job is done."""
     units = units_of(engine, job_id)
     running = [u for u in units if u.state == "running" and u.lease_owner]
-    if not running or not any(u.state == "done" for u in units):
-        return None
-    return int(running[0].lease_owner.split(":")[1])
-
-
-def _parent_pid(pid: int) -> int:
-    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-        if line.startswith("PPid:"):
-            return int(line.split()[1])
-    raise LookupError(pid)
+    return running[0] if running and any(u.state == "done" for u in units) else None
 
 
 def test_a_worker_killed_mid_job_loses_no_unit_and_duplicates_none(api, key, engine, settings, knit, workers,
                                                                     tmp_path):
-    a, b = workers("ka"), workers("kb")
-    a.wait_ready()
-    b.wait_ready()
+    pair = [workers("k0"), workers("k1")]
+    for w in pair:
+        w.wait_ready()
     posted = post(api, key, knit, seed=11, spacing=0.02, format="txt")
     assert posted.status_code == 202, posted.text
     job_id = posted.json()["id"]
-    pid = wait_for(lambda: _holder_pid(engine, job_id), JOB_TIMEOUT_S, "a unit running after one is done",
-                   step=0.02)
-    victim = a if _parent_pid(pid) == a.proc.pid else b
-    victim.kill()
+    for attempt in range(2, 6):
+        held = wait_for(lambda: _held_unit(engine, job_id), JOB_TIMEOUT_S, "a unit running after one is done",
+                        step=0.02)
+        victim = next(w for w in pair if parent_pid(int(held.lease_owner.split(":")[1])) == w.proc.pid)
+        victim.kill()
+        row = next(u for u in units_of(engine, job_id) if u.index == held.index)
+        if row.state == "running" and row.lease_owner == held.lease_owner:
+            break  # killed while it held the unit (else the unit finished first: try again)
+        pair[pair.index(victim)] = workers(f"k{attempt}")
+    else:
+        pytest.fail("the unit a worker held always finished before its worker was killed")
     done = finished(api, key, job_id)
     assert done["state"] == "succeeded", done["reason"]
     units = units_of(engine, job_id)
     assert all(u.state == "done" and u.blob_key for u in units)
     assert done["units_done"] == len(units) and done["vertices_done"] == done["vertices"]
-    assert max(u.attempts for u in units) >= 2  # the killed worker's unit was redone
+    assert units[held.index].attempts >= 2  # the killed worker's unit was redone
     assert len({u.blob_key for u in units}) == len(units)
+    assert all(u.attempt_blob == u.blob_key for u in units)
     assert stored_blobs(settings) == referenced_blobs(engine)  # no second copy of any unit
+    assert not list(Path(settings.blob_dir).glob("*/*.part"))  # nor a piece of one
     got = api.get(f"/textiles/{job_id}/geometry", headers={"X-API-Key": key})
     assert got.content == cli_textile(knit, tmp_path / "ref.txt", "txt", seed=11, spacing=0.02)
 

@@ -21,6 +21,7 @@ from workerproc import (
     job_row,
     make_job,
     make_owner,
+    parent_pid,
     service_env,
     wait_for,
     yarns_of,
@@ -93,13 +94,6 @@ def _submit(settings, engine, owner, files, **options) -> str:
     return job_id
 
 
-def _parent_pid(pid: int) -> int:
-    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-        if line.startswith("PPid:"):
-            return int(line.split()[1])
-    raise LookupError(pid)
-
-
 def _fitting(engine, job_id, stages=STAGES):
     """The job's row once its fit has reported one of ``stages``, else None."""
     row = job_row(engine, job_id)
@@ -116,7 +110,7 @@ def _kill_a_worker_mid_fit(settings, engine, owner, workers, fibers) -> str:
     row = wait_for(lambda: _fitting(engine, job_id, STAGES[STAGES.index("migration"):]), FIT_TIMEOUT_S,
                    "the fit to reach its middle")
     holder_pid = int(row.lease_owner.split(":")[1])
-    victim = a if _parent_pid(holder_pid) == a.proc.pid else b
+    victim = a if parent_pid(holder_pid) == a.proc.pid else b
     survivor = b if victim is a else a
     victim.kill()
     killed = time.monotonic()
@@ -164,7 +158,7 @@ def test_pool_process_killed_mid_fit_is_retried_by_the_same_worker(settings, eng
     row = wait_for(lambda: _fitting(engine, job_id, STAGES[STAGES.index("migration"):]), FIT_TIMEOUT_S,
                    "the fit to reach its middle")
     child = int(row.lease_owner.split(":")[1])
-    assert _parent_pid(child) == w.proc.pid
+    assert parent_pid(child) == w.proc.pid
     os.kill(child, signal.SIGKILL)
     killed = time.monotonic()
     done = wait_for(lambda: (r := job_row(engine, job_id)).state in ("succeeded", "failed") and r,

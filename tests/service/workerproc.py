@@ -162,5 +162,13 @@ def wait_for(predicate: Callable[[], object], timeout: float, what: str, step: f
     raise TimeoutError(f"not within {timeout} s: {what}")
 
 
+def parent_pid(pid: int) -> int:
+    """The parent of process ``pid`` (to tell which worker a pool process belongs to)."""
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("PPid:"):
+            return int(line.split()[1])
+    raise LookupError(pid)
+
+
 def gunzip(path: Path) -> bytes:
     return gzip.decompress(path.read_bytes())
