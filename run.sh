@@ -7,6 +7,7 @@
 set -euo pipefail
 cd "$(dirname "$0")"
 VENV=.venv
+BPY_VERSION=5.0.1
 
 setup() {
     system_packages
@@ -17,6 +18,9 @@ setup() {
     if [ ! -f "$stamp" ]; then
         "$VENV/bin/python" -m pip install --quiet --upgrade pip
         "$VENV/bin/python" -m pip install --quiet -e ".[test]"
+        # Blender as a module for the add-on's test (Python 3.11 wheels only). Its metadata
+        # pins numpy<2, which it runs without; --no-deps keeps the project's numpy.
+        "$VENV/bin/python" -m pip install --quiet --no-deps "bpy==$BPY_VERSION"
         touch "$stamp"
     fi
     vendor_three

@@ -3,7 +3,7 @@
 An upload is staged, checked and moved in before its row is written, and a
 render stores its PNG before its row says so; a process that dies between the
 two leaves a file nothing refers to. :func:`sweep_orphans` removes staged files
-and blobs that no ``*blob_key`` column of any table names, once they are older
+and blobs that no blob column of any table names (``info=store.models.BLOB``), once they are older
 than ``orphan_grace_s`` (so a file on its way to its row is never taken).
 """
 
@@ -24,7 +24,7 @@ log = logging.getLogger("yarnfit.api")
 
 def referenced_keys(engine: Engine) -> set[str]:
     """Every blob key a row of the database holds."""
-    columns = [c for t in Base.metadata.sorted_tables for c in t.columns if c.name.endswith("blob_key")]
+    columns = [c for t in Base.metadata.sorted_tables for c in t.columns if c.info.get("blob")]
     with engine.connect() as conn:
         return {k for (k,) in conn.execute(union(*(select(c) for c in columns))) if k}
 

@@ -1,7 +1,7 @@
 """Textile population speed, end to end: ``yarnfit textile`` on glove.bcc, vertices/s, CPU and peak memory.
 
 Run: ``.venv/bin/python bench/textile.py [--preset cotton1] [--scale 0.5] [--spacing 0.01]
-[--jobs 1,2] [--formats bcc] [--curves N] [--out DIR] [--repeat 1]``.
+[--jobs 1,2] [--formats bcc] [--curves N] [--out DIR] [--repeat 1] [--service]``.
 
 Every run is the command itself in a fresh process (imports, reading and
 evaluating the curves, planning every fiber, populating, encoding and
@@ -16,6 +16,13 @@ work on the machine slows the wall time; the CPU time is less affected).
 ``--curves N`` populates the first N curves only (to measure the text
 formats, whose files are 3 times larger). The numba kernels are compiled
 and cached by a warm-up run first.
+
+``--service`` also measures the textile job through the service (BCC): a real
+``yarnfit serve --concurrency 2`` (the API and one embedded worker of two pool
+processes, SQLite and the embedded broker in a temporary home), from the POST
+of the curves to the last byte of the download, after a coarse warm-up job;
+its CPU time is that of all the service's processes (``--jobs ''`` skips the
+command-line runs).
 """
 
 from __future__ import annotations
@@ -102,6 +109,88 @@ def subset(path: str, count: int, out_dir: str) -> str:
     return out
 
 
+def tree_cpu(root: int) -> float:
+    """CPU seconds (user + system) of process ``root`` and all its descendants now alive."""
+    stats = {}
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                f = (d / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            stats[int(d.name)] = (int(f[1]), (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK"))
+    tree, grew = {root}, True
+    while grew:
+        more = {pid for pid, (ppid, _) in stats.items() if ppid in tree} - tree
+        tree |= more
+        grew = bool(more)
+    return sum(stats[p][1] for p in tree if p in stats)
+
+
+def free_port() -> int:
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def service(curves: str, args: argparse.Namespace, tmp: str) -> dict:
+    """POST ``curves`` to a real ``yarnfit serve --concurrency 2``, follow the job, download the
+    file: seconds from the POST to the last byte, and the CPU time of the service's processes."""
+    import signal
+
+    import httpx
+
+    home = Path(tmp) / "service-home"
+    env = dict(os.environ, YARNFIT_HOME=str(home), RATE_LIMIT_PER_MINUTE="0")
+    for k in ("DATABASE_URL", "REDIS_URL", "BROKER_URL", "BLOB_DIR"):
+        env.pop(k, None)
+    yarnfit, port = [sys.executable, "-c", COMMAND], free_port()
+    url = f"http://127.0.0.1:{port}"
+    serve = subprocess.Popen([*yarnfit, "serve", "--port", str(port), "--concurrency", "2"], env=env,
+                             cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                             start_new_session=True)
+    try:
+        for _ in range(240):
+            try:
+                if httpx.get(url + "/health").json()["worker"]["ok"]:
+                    break
+            except (httpx.HTTPError, ValueError, KeyError):
+                pass
+            time.sleep(0.5)
+        key = subprocess.run([*yarnfit, "apikey", "create", "bench"], env=env, cwd=ROOT, check=True,
+                             capture_output=True, text=True).stdout.split()[-1]
+        api = httpx.Client(base_url=url, headers={"X-API-Key": key}, timeout=600)
+
+        def job(path: str, spacing: float) -> tuple[dict, int]:
+            with open(path, "rb") as fh:
+                r = api.post("/textiles", files={"curves": (Path(path).name, fh)},
+                             data={"yarn": f"preset-{args.preset}", "spacing": str(spacing), "seed": "1",
+                                   "scale": str(args.scale), "format": "bcc"})
+            r.raise_for_status()
+            jid = r.json()["id"]
+            while (status := api.get(f"/textiles/{jid}").json())["state"] not in ("succeeded", "failed"):
+                time.sleep(0.1)
+            assert status["state"] == "succeeded", status["reason"]
+            n = 0
+            with api.stream("GET", f"/textiles/{jid}/geometry") as g:
+                for part in g.iter_bytes(1 << 20):
+                    n += len(part)
+            api.delete(f"/textiles/{jid}")
+            return status, n
+
+        job(subset(args.curves_file, 1, tmp), 0.5)  # warm-up: the pool processes load the kernels
+        load, cpu0, t0 = os.getloadavg()[0], tree_cpu(serve.pid), time.perf_counter()
+        status, nbytes = job(curves, args.spacing)
+        wall, cpu = time.perf_counter() - t0, tree_cpu(serve.pid) - cpu0
+    finally:
+        os.killpg(serve.pid, signal.SIGTERM)
+        serve.wait(60)
+    return {"n": status["vertices"], "units": status["units"], "wall": wall, "cpu": cpu, "bytes": nbytes,
+            "load": load}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--curves-file", default=str(ROOT / "tests" / "data" / "glove.bcc"))
@@ -113,15 +202,22 @@ def main() -> None:
     ap.add_argument("--formats", default="bcc", help="output formats (default bcc)")
     ap.add_argument("--repeat", type=int, default=1, help="runs of each (format, jobs)")
     ap.add_argument("--out", default=tempfile.gettempdir(), help="directory of the (deleted) outputs")
+    ap.add_argument("--service", action="store_true",
+                    help="also through the service: POST to the last byte, yarnfit serve --concurrency 2")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory(dir=args.out, prefix="bench-textile-") as tmp:
         curves = subset(args.curves_file, args.curves, tmp) if args.curves else args.curves_file
+        if args.service:
+            r = service(curves, args, tmp)
+            print(f"service: {r['n']} vertices in {r['units']} units, {r['bytes']} bytes: {r['wall']:.1f} s "
+                  f"wall, {r['cpu']:.1f} s CPU, {r['n'] / r['wall'] / 1e6:.2f} Mvert/s, "
+                  f"{r['n'] / r['cpu'] / 1e6:.2f} Mvert/CPU s (load {r['load']:.1f})", flush=True)
         warm = subset(args.curves_file, 1, tmp)
         for fmt in args.formats.split(","):
             run(warm, argparse.Namespace(**{**vars(args), "spacing": 0.5}), fmt, 2, tmp)
         first = True
         for fmt in args.formats.split(","):
-            for jobs in (int(j) for j in args.jobs.split(",")):
+            for jobs in (int(j) for j in args.jobs.split(",") if j):
                 for _ in range(args.repeat):
                     r = run(curves, args, fmt, jobs, tmp)
                     if first:

@@ -56,14 +56,16 @@ class BlobStore:
             raise KeyError(f"not a blob key: {key!r}")
         return self.root / key[:2] / key
 
-    def put(self, stream: BinaryIO | Iterable[bytes], max_bytes: int | None = None) -> tuple[str, int, str]:
-        """Copy ``stream`` (a binary file or an iterable of byte chunks) into a new blob.
+    def put(self, stream: BinaryIO | Iterable[bytes], max_bytes: int | None = None,
+            key: str | None = None) -> tuple[str, int, str]:
+        """Copy ``stream`` (a binary file or an iterable of byte chunks) into a new blob
+        (under ``key`` when given: a fresh :meth:`new_key` recorded before the write).
 
         Returns ``(key, size, sha256 hex)``. Raises :class:`BlobTooLarge` (and keeps
         nothing) once more than ``max_bytes`` arrived; memory stays at one chunk.
         """
         staged = self.stage(stream, max_bytes)
-        return self.commit(staged), staged.size, staged.sha256
+        return self.commit(staged, key), staged.size, staged.sha256
 
     def stage(self, stream: BinaryIO | Iterable[bytes], max_bytes: int | None = None) -> Staged:
         """Copy ``stream`` into the staging folder, to be checked before :meth:`commit`
@@ -88,9 +90,10 @@ class BlobStore:
             raise
         return Staged(tmp, size, digest.hexdigest())
 
-    def commit(self, staged: Staged) -> str:
-        """Move a staged upload in as a new blob; returns its key."""
-        key = uuid.uuid4().hex
+    def commit(self, staged: Staged, key: str | None = None) -> str:
+        """Move a staged upload in as a blob (under ``key`` when given, else a fresh
+        :meth:`new_key`); returns its key."""
+        key = key or self.new_key()
         dest = self.path(key)
         dest.parent.mkdir(parents=True, exist_ok=True)
         os.replace(staged.path, dest)
@@ -123,7 +126,13 @@ class BlobStore:
     def read_bytes(self, key: str) -> bytes:
         return self.path(key).read_bytes()
 
+    @staticmethod
+    def new_key() -> str:
+        """A fresh random blob key."""
+        return uuid.uuid4().hex
+
     def delete(self, key: str) -> None:
+        """Remove blob ``key`` (nothing when there is none)."""
         self.path(key).unlink(missing_ok=True)
 
 

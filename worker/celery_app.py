@@ -5,7 +5,8 @@ Start a worker with::
     celery -A worker.celery_app worker --concurrency 1
 
 or one for renders only with ``-Q yarnfit.renders``. The app imports its task
-modules (:mod:`worker.tasks`, :mod:`worker.render_tasks`) as the worker
+modules (:mod:`worker.tasks`, :mod:`worker.render_tasks`,
+:mod:`worker.textile_tasks`) as the worker
 starts; :mod:`worker.signals` starts the ledger sweep. The broker and its
 configuration are described in :mod:`worker.broker`.
 """
