@@ -5,7 +5,7 @@ import pytest
 
 from core.cli import main
 from core.curves import Curves
-from core.fit.degrade import degrade, tracked_ply_centers
+from core.fit.degrade import Damage, damage_family, degrade, tilt, tracked_ply_centers
 from core.formats import read_curves
 from core.presets import load_preset
 from tests.conftest import reference_path
@@ -177,3 +177,76 @@ def test_cli_errors_are_one_line(tmp_path, capsys, argv, message):
     assert main(["degrade", str(reference_path("cotton1")), *argv]) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1
+
+
+def test_default_damage_is_the_default_degrade(fibers):
+    """Damage() is today's default: the same output as degrade() for a seed."""
+    a, b = degrade(fibers, 9), Damage().fibers(fibers, 9)
+    assert np.array_equal(a.points, b.points) and np.array_equal(a.offsets, b.offsets)
+
+
+def test_lognormal_pieces_average_the_requested_length_and_spread_as_asked(fibers):
+    lengths = {}
+    for spread in (0.3, 1.2):
+        out = degrade(fibers, 1, piece_length=0.5, piece_shape="lognormal", piece_spread=spread,
+                      dust=0, drop=0, resample=0, jitter=0)
+        lengths[spread] = np.array([arc_length(c) for c in out])
+        # ~1200 pieces; those cut by the fiber ends (1/20) and the lost vertex make the mean a
+        # little short: 12 % as for the exponential
+        assert abs(lengths[spread].mean() - 0.5) < 0.12 * 0.5
+    # the log-sd of the pieces follows the setting (the end-cut pieces widen both a little)
+    for spread, got in lengths.items():
+        assert abs(np.log(got[got > 0.05]).std() - spread) < 0.25
+
+
+def test_merged_pieces_run_end_to_end_into_another(fibers):
+    plain = degrade(fibers, 2, dust=0, drop=0, jitter=0, reverse=0, shuffle=False)
+    merged = degrade(fibers, 2, dust=0, drop=0, jitter=0, reverse=0, shuffle=False, merge=0.5,
+                     merge_reach=1e6)
+    assert merged.n_points == plain.n_points
+    # each merge removes one curve; a piece only merges when its partner is free: about half
+    assert 0.25 * len(plain) < len(plain) - len(merged) <= 0.5 * len(plain)
+    # a merged curve jumps: some of its steps are far longer than any vertex spacing
+    jumps = [np.linalg.norm(np.diff(c, axis=0), axis=1).max() > 5 * SPACING for c in merged]
+    assert 0 < np.sum(jumps) and not any(np.linalg.norm(np.diff(c, axis=0), axis=1).max() > 5 * SPACING
+                                         for c in plain)
+
+
+def test_tilted_scan_turns_fibers_and_ply_centres_alike(fibers):
+    out = degrade(fibers, 3, dust=0, drop=0, jitter=0, piece_length=np.inf, tilt_degrees=4.0,
+                  tilt_azimuth=0.3, reverse=0, shuffle=False)
+    # a straight fiber along z now leans 4 degrees, towards the direction azimuth + 90 degrees
+    d = out[0][-1] - out[0][0]
+    assert np.degrees(np.arccos(d[2] / np.linalg.norm(d))) == pytest.approx(4.0, abs=1e-6)
+    assert np.arctan2(d[1], d[0]) == pytest.approx(0.3 - np.pi / 2, abs=1e-6)
+    params = load_preset("cotton1")
+    flat = tracked_ply_centers(params, (-0.5, 0.5), seed=1, noise=0.0)
+    leaning = tracked_ply_centers(params, (-0.5, 0.5), seed=1, noise=0.0, tilt_degrees=4.0, tilt_azimuth=0.3)
+    assert np.allclose(leaning.points, tilt(flat, 4.0, 0.3).points)
+
+
+def test_biased_ply_centres_sit_off_by_the_bias():
+    params = load_preset("cotton1")
+    rho = params.ply_radius / 2
+    c = tracked_ply_centers(params, (-0.5, 0.5), seed=1, noise=0.0, radial_bias=0.05, phase_bias=0.1)
+    assert np.allclose(radius(c.points), 1.05 * rho)
+    first = c[0]
+    ang = 2 * np.pi * first[:, 2] / params.ply_pitch + 0.1
+    assert np.allclose(np.arctan2(first[:, 1], first[:, 0]), np.angle(np.exp(1j * ang)))
+
+
+def test_damage_family_spans_its_ranges_and_is_fixed_for_a_seed():
+    family = [damage_family(s) for s in range(200)]
+    assert damage_family(3) == damage_family(3) and damage_family(3) != damage_family(4)
+    pieces = np.array([d.piece_length for d in family])
+    assert 0.1 <= pieces.min() < 0.15 and 0.7 < pieces.max() <= 1.0
+    assert {d.piece_shape for d in family} == {"exponential", "lognormal"}
+    assert max(d.jitter for d in family) <= 5e-4 and max(d.tilt_degrees for d in family) <= 5.0
+    assert max(d.tilt_degrees for d in family) > 4.5 and max(d.merge for d in family) > 0.04
+
+
+def test_bad_damage_settings_are_refused(fibers):
+    with pytest.raises(ValueError, match="piece_shape"):
+        degrade(fibers, piece_shape="gamma")
+    with pytest.raises(ValueError, match="merge"):
+        degrade(fibers, merge=2.0)
