@@ -6,8 +6,10 @@ nine reference yarns from fibers alone, with tracked centres and degraded),
 ``tests/fit/test_roundtrip.py`` (random Table 2 sets, clean and degraded, and
 the sets without migration); FILTER keeps the cases whose name contains it
 (``degraded``, ``rt-clean:3``, ``silk1``). Per case it prints the seconds,
-the Kolmogorov distance of the radial distribution, the relative e_X error,
-fitted / true R_min and s, fitted / realised rho_loop, and every criterion of
+the Kolmogorov distance of the radial distribution and its floor (where the
+density stage puts the sample's exact radii), the relative e_X error,
+fitted / true R_min and s, fitted / realised rho_loop (the seed's own loops
+for generated yarns), and every criterion of
 ``tests/fit/acceptance.py`` the fit misses; then the mean and largest KS,
 |e_X| and |rho_loop| error and the misses in all. The tests assert the same
 criteria; this is the quick look at all of them at once while the fit is
@@ -27,9 +29,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from core.fit.density import kolmogorov_distance  # noqa: E402
-from core.presets import load_preset, load_preset_file  # noqa: E402
 from tests.fit import test_reference, test_roundtrip  # noqa: E402
-from tests.fit.acceptance import CRITERIA, applies, check, realised_loop_density  # noqa: E402
+from tests.fit.acceptance import misses  # noqa: E402
 
 
 def cases() -> list[tuple[str, tuple]]:
@@ -41,29 +42,28 @@ def cases() -> list[tuple[str, tuple]]:
 
 
 def _fit_case(case: tuple):
-    """(fit, truth, sample length) of one case, as its test fits it."""
+    """(fit, yardstick) of one case, as its test fits it."""
     if case[0] == "reference":
         _, mode, preset = case
-        return (test_reference._fit(mode, preset), load_preset(preset),
-                load_preset_file(preset).sample.length)
+        return test_reference._fit(mode, preset), test_reference.yardstick(preset)
     if case[0] == "roundtrip":
-        return (*test_roundtrip.roundtrip_fit(*case[1:]), 1.0)
-    return (*test_roundtrip.no_migration_fit(case[1]), 1.0)
+        return test_roundtrip.roundtrip_fit(*case[1:])
+    return test_roundtrip.no_migration_fit(case[1])
 
 
 def run(named: tuple[str, tuple]) -> dict:
     name, case = named
     start = time.perf_counter()
-    fit, truth, length = _fit_case(case)
-    misses = [check(fit, truth, c, length)[1] for c in CRITERIA
-              if applies(truth, c, length) and not check(fit, truth, c, length)[0]]
+    fit, ref = _fit_case(case)
+    truth = ref.truth
     return {"name": name, "seconds": time.perf_counter() - start,
             "ks": kolmogorov_distance((fit.density_epsilon, fit.density_beta),
                                       (truth.density_epsilon, truth.density_beta)),
-            "ex": fit.ellipse_x / truth.ellipse_x - 1.0,
-            "loops": (fit.loop_density, realised_loop_density(truth, length)),
+            "floor": ref.ks_floor, "ex": fit.ellipse_x / truth.ellipse_x - 1.0,
+            "loops": (fit.loop_density, ref.loops),
             "r_min": (fit.migration_min, truth.migration_min),
-            "s": (fit.migration_frequency, truth.migration_frequency), "misses": misses}
+            "s": (fit.migration_frequency, truth.migration_frequency),
+            "misses": list(misses(fit, ref).values())}
 
 
 def main() -> None:
@@ -76,7 +76,8 @@ def main() -> None:
     with Pool(args.workers) as pool:
         results = pool.map(run, todo, chunksize=1)
     for r in results:
-        print(f"{r['name']:24s} {r['seconds']:5.1f} s  KS {r['ks']:.3f}  e_X {r['ex']:+.3f}  "
+        print(f"{r['name']:24s} {r['seconds']:5.1f} s  KS {r['ks']:.3f} (floor {r['floor']:.3f})  "
+              f"e_X {r['ex']:+.3f}  "
               f"R_min {r['r_min'][0]:.2f}/{r['r_min'][1]:.2f}  s {r['s'][0]:.2f}/{r['s'][1]:.2f}  "
               f"rho_loop {r['loops'][0]:.1f}/{r['loops'][1]:.1f}")
         for miss in r["misses"]:

@@ -21,21 +21,13 @@ from core.fit.degrade import degrade, tracked_ply_centers
 from core.formats.fiber_txt import read_fiber_txt
 from core.presets import PRESET_NAMES, load_preset, load_preset_file
 from tests.conftest import reference_path
-from tests.fit.acceptance import assert_accepted
+from tests.fit.acceptance import Yardstick, assert_accepted
 
-# (mode, preset, criterion) the fit misses today, with the measured value in the comment.
-# cotton2 holds 108 fibers: fitted on yarns our generator makes from its preset, the base radii
-# come out exact up to one scale (every fiber within 0.5 % of it), so this is the distance of the
-# file's own radii: taken exactly from its fibers (Eq. 3 inverted with the true parameters), their
-# empirical distribution lies 0.139 from the true one (108 draws land that far 2.8 % of the time),
-# and the density stage on them lands at 0.102 (0.077-0.081 if told the radii are exact or the scale).
-# On exact radii of that many fibers the density stage itself lands past 0.08 on 13 % of samples
-# (bench/density_floor.py). silk1 (99 fibers, 21 % of such samples past 0.08) passes at 0.077.
-KNOWN_GAPS = {
-    ("fibers", "cotton2", "radial_distribution"),  # 0.103
-    ("tracked", "cotton2", "radial_distribution"),  # 0.103
-    ("degraded", "cotton2", "radial_distribution"),  # 0.099
-}
+# (mode, preset, criterion) the fit misses today, with the measured value in the comment and its
+# cause. cotton2's file (108 fibers) had missed KS at 0.103 / 0.103 / 0.099 under the flat 0.08:
+# its exact radii, read off its fibers (tests/fit/sampling_floor.py), land at 0.104 themselves,
+# and the fits are within that floor + 0.02.
+KNOWN_GAPS: set[tuple[str, str, str]] = set()
 
 
 @cache
@@ -54,9 +46,14 @@ def _fit(mode: str, preset: str):
 CASES = [(mode, p) for mode in ("fibers", "tracked", "degraded") for p in PRESET_NAMES]
 
 
+@cache
+def yardstick(preset: str) -> Yardstick:
+    """The preset, the file's length, and the file's own loops and KS floor."""
+    return Yardstick.authors(load_preset(preset), load_preset_file(preset).sample.length,
+                             read_fiber_txt(reference_path(preset)))
+
+
 @pytest.mark.parametrize(("mode", "preset"), CASES)
 def test_reference_fit(mode: str, preset: str) -> None:
-    truth = load_preset(preset)
-    fit = _fit(mode, preset)
-    assert_accepted(fit, truth, {c for (m, k, c) in KNOWN_GAPS if (m, k) == (mode, preset)},
-                    length=load_preset_file(preset).sample.length)
+    assert_accepted(_fit(mode, preset), yardstick(preset),
+                    {c for (m, k, c) in KNOWN_GAPS if (m, k) == (mode, preset)})

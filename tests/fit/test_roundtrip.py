@@ -14,7 +14,7 @@ from core.fit import FitOptions, MeasuredSample, fit_yarn
 from core.fit.degrade import degrade
 from core.generate import generate
 from core.model import Sample, YarnParams
-from tests.fit.acceptance import assert_accepted
+from tests.fit.acceptance import Yardstick, assert_accepted
 from tests.fit.random_yarns import random_params
 
 CASES = [("clean", 11, 2), ("clean", 1, 3), ("clean", 4, 4), ("degraded", 6, 3), ("degraded", 12, 2)]
@@ -22,13 +22,14 @@ CASES = [("clean", 11, 2), ("clean", 1, 3), ("clean", 4, 4), ("degraded", 6, 3),
 CASES += [("clean", seed, None) for seed in (2, 3, 5, 7, 8, 9, 10, 13, 14, 16, 17, 19)]
 CASES += [("clean", 6, 3), ("clean", 12, 2)] + [("degraded", seed, None) for seed in (14, 15, 16, 17)]
 
-def roundtrip_fit(mode: str, seed: int, plies: int | None) -> tuple[YarnParams, YarnParams]:
-    """(fit, truth) of one round trip of CASES."""
+def roundtrip_fit(mode: str, seed: int, plies: int | None) -> tuple[YarnParams, Yardstick]:
+    """(fit, yardstick) of one round trip of CASES."""
     truth = random_params(seed, plies)
     fibers = generate(truth, Sample(length=1.0), seed=seed)
     if mode == "degraded":
         fibers = degrade(fibers, seed=seed)
-    return fit_yarn(MeasuredSample(fibers), FitOptions(validate_fit=False)).params, truth
+    return (fit_yarn(MeasuredSample(fibers), FitOptions(validate_fit=False)).params,
+            Yardstick.generated(truth, 1.0, seed))
 
 
 @pytest.mark.parametrize(("mode", "seed", "plies"), CASES)
@@ -43,12 +44,13 @@ def test_roundtrip(mode: str, seed: int, plies: int) -> None:
 NO_MIGRATION_GAPS = {2: set(), 11: set(), 7: set()}
 
 
-def no_migration_fit(seed: int) -> tuple[YarnParams, YarnParams]:
-    """(fit, truth) of the random set ``seed`` with R_min = R_max = 1."""
+def no_migration_fit(seed: int) -> tuple[YarnParams, Yardstick]:
+    """(fit, yardstick) of the random set ``seed`` with R_min = R_max = 1."""
     truth = random_params(seed, 2 if seed == 11 else None).model_copy(
         update={"migration_min": 1.0, "migration_max": 1.0})
     fibers = generate(truth, Sample(length=1.0), seed=3)
-    return fit_yarn(MeasuredSample(fibers), FitOptions(validate_fit=False)).params, truth
+    return (fit_yarn(MeasuredSample(fibers), FitOptions(validate_fit=False)).params,
+            Yardstick.generated(truth, 1.0, 3))
 
 
 @pytest.mark.parametrize("seed", sorted(NO_MIGRATION_GAPS))
