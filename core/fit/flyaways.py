@@ -103,6 +103,98 @@ def _winds_with_ply(p: np.ndarray, r: np.ndarray, inner: float, wavenumber: floa
     return abs(slope - wavenumber) <= 0.5 * abs(wavenumber) and rise < max_rise
 
 
+def _hair_line(p: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """(z, phi) of a hair piece as straight lines in its radius r: ``np.polyfit`` coefficients,
+    or None when the piece spans too little radius to have a direction."""
+    if len(r) < 2 or np.ptp(r) < 0.02:
+        return None
+    phi = np.unwrap(np.arctan2(p[:, 1], p[:, 0]))
+    return np.polyfit(r, p[:, 2], 1), np.polyfit(r, phi, 1)
+
+
+def _continued(pieces: list, balanced: float, reach: float = 1.0, tolerance: float = 0.005,
+               per_gap: float = 0.15) -> np.ndarray:
+    """For each hair piece, the piece whose hair it carries on further out (-1: none).
+
+    A generated hair is a straight line in ``(r, z, phi)`` from its ply centre
+    (MODEL.md, step 5), so the pieces CT breaks it into lie on one such line.
+    ``pieces`` are ``(ply, points, r)`` ordered root to tip (x, y normalised to
+    the ply ellipse, so that ``phi`` is the generator's); piece B continues
+    piece A when B starts at most ``reach`` (normalised radius) beyond A's tip
+    and no more than 0.1 inside it, and each piece's line, extrapolated to the
+    other's near end, misses it by at most ``tolerance`` (cm) plus ``per_gap``
+    times the gap between them. Only mutual best matches count (one outward
+    continuation per piece, one inward per piece), as the join stage does for
+    fiber ends.
+    """
+    n = len(pieces)
+    lines = [_hair_line(p, r) for _, p, r in pieces]
+    root = np.array([r[0] for _, _, r in pieces]) if n else np.empty(0)
+    tip = np.array([r[-1] for _, _, r in pieces]) if n else np.empty(0)
+    ply = np.array([k for k, _, _ in pieces])
+
+    def miss(line, r, z, phi) -> float:
+        dz = np.polyval(line[0], r) - z
+        dphi = np.angle(np.exp(1j * (np.polyval(line[1], r) - phi)))
+        return float(np.hypot(dz, balanced * r * dphi))
+
+    def near_end(p: np.ndarray, j: int) -> tuple[float, float]:
+        return float(p[j, 2]), float(np.arctan2(p[j, 1], p[j, 0]))
+
+    best_out = np.full(n, -1)
+    best_in = np.full(n, -1)
+    out_score = np.full(n, np.inf)
+    in_score = np.full(n, np.inf)
+    for a in range(n):
+        if lines[a] is None:
+            continue
+        za, pa = near_end(pieces[a][1], -1)
+        cand = np.flatnonzero((ply == ply[a]) & (root >= tip[a] - 0.1) & (root <= tip[a] + reach))
+        for c in cand:
+            if c == a or lines[c] is None:
+                continue
+            zc, pc = near_end(pieces[c][1], 0)
+            lateral = np.abs(root[c] * np.exp(1j * pc) - tip[a] * np.exp(1j * pa))
+            gap = float(np.hypot(zc - za, balanced * lateral))
+            score = 0.5 * (miss(lines[a], root[c], zc, pc) + miss(lines[c], tip[a], za, pa))
+            if score > tolerance + per_gap * gap:
+                continue
+            if score < out_score[a]:
+                out_score[a], best_out[a] = score, c
+            if score < in_score[c]:
+                in_score[c], best_in[c] = score, a
+    mutual = (best_in >= 0) & (best_out[np.maximum(best_in, 0)] == np.arange(n))
+    return np.where(mutual, best_in, -1)
+
+
+def _whole_loops(fragments: list, balanced: float, reach: float = 0.04) -> list[float]:
+    """Peak radii (cm) of the loops that the loop fragments make up: two fragments are one loop
+    cut by CT when their outer ends (the cut) lie within ``reach`` (cm) of each other in the
+    same ply, each the other's nearest; the loop's peak is the larger of the two.
+
+    ``fragments`` are ``(ply, outer end, peak)``, the outer end with x, y normalised to the
+    ply ellipse. A loop rises out of its fiber and comes back (MODEL.md, step 4); a piece
+    that leaves the ply and ends outside it is half of one, its other half the piece that
+    starts where it ended (fragments lie outside the ply, a few per ply and cm, so the
+    nearest end within a few vertex spacings is the other half).
+    """
+    if len(fragments) < 2:
+        return [f[2] for f in fragments]
+    ply = np.array([f[0] for f in fragments])
+    ends = np.array([f[1] for f in fragments]) * np.array([balanced, balanced, 1.0])
+    gap = np.linalg.norm(ends[:, None] - ends[None], axis=2)
+    gap[(ply[:, None] != ply[None]) | np.eye(len(ply), dtype=bool)] = np.inf
+    nearest = np.argmin(gap, axis=1)
+    pair = (gap[np.arange(len(ply)), nearest] <= reach) & (nearest[nearest] == np.arange(len(ply)))
+    peaks = []
+    for i, f in enumerate(fragments):
+        if not pair[i]:
+            peaks.append(f[2])
+        elif i < nearest[i]:
+            peaks.append(max(f[2], fragments[nearest[i]][2]))
+    return peaks
+
+
 def fit_flyaways(curves: Curves, r: np.ndarray, threshold: np.ndarray, ply: np.ndarray,
                  balanced: float, z_range: tuple[float, float], whole_hairs: np.ndarray | None = None,
                  wavenumber: float = 0.0, margin: float = 0.015, dip: float = 0.08) -> FlyawayFit:
@@ -122,8 +214,7 @@ def fit_flyaways(curves: Curves, r: np.ndarray, threshold: np.ndarray, ply: np.n
     fiber's radius, at or under the ply edge, 10 % or more under the threshold.
     """
     tips, loops, slopes_z, slopes_phi = [], [], [], []
-    hairs = 0
-    hair_extent = 0.0
+    hair_pieces, fragments = [], []
     z_lo, z_hi = z_range
     for c in range(len(curves)):
         a, b = curves.offsets[c], curves.offsets[c + 1]
@@ -149,16 +240,9 @@ def fit_flyaways(curves: Curves, r: np.ndarray, threshold: np.ndarray, ply: np.n
                 lo = j
         for hp, hr, inner in pieces:
             if _winds_with_ply(hp, hr, inner, wavenumber):
-                loops.append(float(hr.max() * balanced))
+                fragments.append((int(ply[c]), hp[-1], float(hr.max() * balanced)))
                 continue
-            hairs += 1
-            hair_extent += float(np.ptp(hp[:, 2]))
-            tip, censored, dz, dphi = _hair(hp, hr * balanced, z_lo, z_hi, margin)
-            if not censored:
-                tips.append(tip)
-            if dz is not None:
-                slopes_z.append(dz)
-                slopes_phi.append(dphi)
+            hair_pieces.append((int(ply[c]), hp, hr))
         mid = rc[lo:hi + 1]
         above = mid > t
         if len(mid) and np.any(above):
@@ -169,6 +253,23 @@ def fit_flyaways(curves: Curves, r: np.ndarray, threshold: np.ndarray, ply: np.n
                         (rc[-1] > t and (e >= len(mid) - 2 or mid[e:].min() > near)):
                     continue  # the jitter of a hair where it was cut off
                 loops.append(float(mid[s:e].max() * balanced))
+    loops += _whole_loops(fragments, balanced)
+    # a hair broken by CT is one hair: a piece that carries another on outwards adds no hair,
+    # and the inner piece's end is no tip
+    inner_of = _continued(hair_pieces, balanced)
+    continued = inner_of >= 0
+    has_outer = np.zeros(len(hair_pieces), bool)
+    has_outer[inner_of[continued]] = True
+    hair_extent = 0.0
+    for (_, hp, hr), cont, outer in zip(hair_pieces, continued, has_outer):
+        hair_extent += float(np.ptp(hp[:, 2]))
+        tip, censored, dz, dphi = _hair(hp, hr * balanced, z_lo, z_hi, margin)
+        if not (censored or outer):
+            tips.append(tip)
+        if dz is not None and not cont:
+            slopes_z.append(dz)
+            slopes_phi.append(dphi)
+    hairs = int(len(hair_pieces) - continued.sum())
     return FlyawayFit(hairs=hairs, loops=len(loops), hair_tips=tips, loop_peaks=loops,
                       slopes_z=slopes_z, slopes_theta=slopes_phi, hair_extent=hair_extent)
 

@@ -100,3 +100,47 @@ def test_a_loop_inside_a_fiber_is_one_loop_and_a_piece_outside_one_hair() -> Non
     outside = np.linspace(1.3, 1.6, 20)
     fit = _split(np.stack([outside, np.zeros(20), np.linspace(0, 0.05, 20)], axis=1), wavenumber=0.0)
     assert (fit.hairs, fit.loops) == (1, 0)
+
+
+def test_a_hair_broken_into_pieces_counts_once() -> None:
+    """Hairs are straight lines in (r, z, phi) from the ply centre (MODEL.md, step 5); CT breaks
+    them into pieces. 60 such hairs (0.07 cm long), resampled at 20 um as a fine scan would and
+    degraded with pieces of 0.02 cm and 5 um jitter, must count as about 60 hairs (within 15 %:
+    measured 65, where a piece too short to give a direction is left as a hair of its own), and
+    each hair's outermost piece gives its tip (within 5 %; measured -3 %, the tip vertex lost at
+    a break). Control: the pieces that reach past the threshold, each of which the split counted
+    as a hair before, are more than 1.5 times as many (106)."""
+    g = np.random.default_rng(4)
+    b, t, n = 0.03, 1.2, 60
+    tips = g.uniform(1.45, 1.9, n)
+    hairs = []
+    for T in tips:
+        r = np.linspace(0.0, T, 101)
+        z = g.uniform(-0.4, 0.4) + g.uniform(-0.05, 0.05) * r
+        phi = g.uniform(0, 2 * np.pi) + g.uniform(0.2, 0.8) * r
+        hairs.append(np.stack([b * r * np.cos(phi), b * r * np.sin(phi), z], axis=1))
+    pieces = degrade(Curves.from_list(hairs), 2, piece_length=0.02, spacing=0.002, dust=0, drop=0)
+    pieces = Curves(pieces.points / np.array([b, b, 1.0]), pieces.offsets)
+    r = np.hypot(pieces.points[:, 0], pieces.points[:, 1])
+    outside = sum(float(r[a:e].max()) > t for a, e in zip(pieces.offsets[:-1], pieces.offsets[1:]))
+    fit = fit_flyaways(pieces, r, np.array([t]), np.zeros(len(pieces), np.int16), b, (-1.0, 1.0))
+    assert fit.hairs == pytest.approx(n, rel=0.15)
+    assert outside > 1.5 * n
+    assert np.mean(fit.hair_tips) == pytest.approx(b * tips.mean(), rel=0.05)
+
+
+def test_a_loop_cut_by_ct_counts_once() -> None:
+    """A loop (a fiber lifted out of its ply and back, winding with the fiber twist) cut at its
+    peak, one vertex lost there, leaves two pieces that each end outside the threshold and wind
+    like a fiber: two loop fragments, one loop. Control: the same two pieces a loop's width
+    apart along z are two loops."""
+    z = np.linspace(-0.5, 0.5, 101)
+    r = 0.9 + 0.5 * np.exp(-(z / 0.1) ** 2)
+    curve = np.stack([r * np.cos(10.0 * z), r * np.sin(10.0 * z), z], axis=1)
+    for shift, loops in ((0.0, 1), (0.3, 2)):
+        second = curve[51:] + np.array([0.0, 0.0, shift])
+        pieces = Curves.from_list([curve[:50], second])
+        rr = np.hypot(pieces.points[:, 0], pieces.points[:, 1])
+        fit = fit_flyaways(pieces, rr, np.array([1.2]), np.zeros(2, np.int16), 0.03, (-1.0, 1.0),
+                           wavenumber=10.0)
+        assert (fit.hairs, fit.loops) == (0, loops)
