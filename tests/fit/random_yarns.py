@@ -7,8 +7,11 @@ relative to b span what the nine presets span.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
+from core.fit.degrade import Damage, damage_family
 from core.model import Normal, YarnParams
 
 
@@ -36,3 +39,42 @@ def random_params(seed: int, plies: int | None = None) -> YarnParams:
         hair_span_z=Normal(mean=float(g.uniform(-0.01, 0.02)), std=float(g.uniform(0.02, 0.09))),
         hair_span_theta=Normal(mean=float(g.uniform(0.33, 0.8)), std=float(g.uniform(0.2, 0.5))),
     )
+
+
+@dataclass(frozen=True)
+class FamilyYarn:
+    """One yarn of the robustness family: parameters, sample length, generator seed, damage."""
+
+    truth: YarnParams
+    length: float
+    seed: int
+    damage: Damage
+    traits: tuple[str, ...]
+
+
+def family_yarn(seed: int) -> FamilyYarn:
+    """A random yarn across Table 2 with K 2-5, on 0.5-3 cm, damaged by :func:`damage_family`.
+
+    A third of them get plies that overlap (the ply's long semi-axis e_X 1-2 times the
+    ply-centre distance R_ply / 2), a third few fibers (30-50 per ply), a third heavy loops
+    (loops for 50-80 % of the fibers on the sample); each independently of the others. No
+    yarn asks for loops on more than 80 % of its fibers.
+    """
+    g = np.random.default_rng([seed, 11])
+    K = int(g.integers(2, 6))
+    p = random_params(seed, K)
+    length = float(g.choice([0.5, 1.0, 1.0, 2.0, 3.0]))
+    update, traits = {}, []
+    if g.random() < 1 / 3:
+        update["ply_radius"] = float(2.0 * p.ellipse_x / g.uniform(1.0, 2.0))
+        traits.append("overlap")
+    if g.random() < 1 / 3:
+        update["fibers_per_ply"] = int(g.integers(30, 51))
+        traits.append("few")
+    if g.random() < 1 / 3:
+        m = update.get("fibers_per_ply", p.fibers_per_ply)
+        update["loop_density"] = float(g.uniform(0.5, 0.8) * m / length)
+        traits.append("loops")
+    m = update.get("fibers_per_ply", p.fibers_per_ply)
+    update["loop_density"] = min(update.get("loop_density", p.loop_density), 0.8 * m / length)
+    return FamilyYarn(p.model_copy(update=update), length, seed, damage_family(seed), tuple(traits))

@@ -1,0 +1,44 @@
+"""Fits across the robustness family: random yarns under random CT damage (tests.fit.random_yarns).
+
+Each case is one seed of :func:`tests.fit.random_yarns.family_yarn` (Table 2's
+ranges, K 2-5, 0.5-3 cm, overlapping plies, few fibers, heavy loops) damaged
+by its own :func:`core.fit.degrade.damage_family` setting, fitted from its
+fibers alone or with tracked (noisy, biased, tilted) ply centres, and checked
+against every criterion of tests/fit/acceptance.py. The seeds are a sample of
+the family chosen to cover its traits within the test budget (short samples);
+``bench/fit_family.py`` fits many more and prints the spread
+(docs/fit-robustness.md). Misses are listed in KNOWN_GAPS with their cause;
+a listed miss that starts passing fails the test.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from core.fit import FitOptions, MeasuredSample, fit_yarn
+from core.generate import generate
+from core.model import Sample, YarnParams
+from tests.fit.acceptance import Yardstick, assert_accepted
+from tests.fit.random_yarns import FamilyYarn, family_yarn
+
+
+def family_fit(seed: int, mode: str) -> tuple[YarnParams, Yardstick, FamilyYarn]:
+    """(fit, yardstick, yarn) of family yarn ``seed`` fitted from fibers alone or ``tracked``."""
+    y = family_yarn(seed)
+    sample = Sample(length=y.length)
+    fibers = y.damage.fibers(generate(y.truth, sample, seed=seed), seed)
+    centres = y.damage.centres(y.truth, sample.z_range, seed) if mode == "tracked" else None
+    fit = fit_yarn(MeasuredSample(fibers, centres), FitOptions(validate_fit=False)).params
+    return fit, Yardstick.generated(y.truth, y.length, seed), y
+
+
+CASES = []
+
+# (seed, mode, criterion) -> cause, measured
+KNOWN_GAPS: dict[tuple[int, str, str], str] = {}
+
+
+@pytest.mark.parametrize(("seed", "mode"), CASES)
+def test_family_fit(seed: int, mode: str) -> None:
+    fit, ref, _ = family_fit(seed, mode)
+    assert_accepted(fit, ref, {c for (s, m, c) in KNOWN_GAPS if (s, m) == (seed, mode)})
