@@ -173,10 +173,11 @@ def _whole_loops(fragments: list, balanced: float, reach: float = 0.04) -> list[
     same ply, each the other's nearest; the loop's peak is the larger of the two.
 
     ``fragments`` are ``(ply, outer end, peak)``, the outer end with x, y normalised to the
-    ply ellipse. A loop rises out of its fiber and comes back (MODEL.md, step 4); a piece
-    that leaves the ply and ends outside it is half of one, its other half the piece that
-    starts where it ended (fragments lie outside the ply, a few per ply and cm, so the
-    nearest end within a few vertex spacings is the other half).
+    ply ellipse, and a ply of its own (negative) for a fragment the sample's end cut. A loop
+    rises out of its fiber and comes back (MODEL.md, step 4); a piece that leaves the ply and
+    ends outside it is half of one, its other half the piece that starts where it ended
+    (fragments lie outside the ply, a few per ply and cm, so the nearest end within a few
+    vertex spacings is the other half).
     """
     if len(fragments) < 2:
         return [f[2] for f in fragments]
@@ -240,7 +241,9 @@ def fit_flyaways(curves: Curves, r: np.ndarray, threshold: np.ndarray, ply: np.n
                 lo = j
         for hp, hr, inner in pieces:
             if _winds_with_ply(hp, hr, inner, wavenumber):
-                fragments.append((int(ply[c]), hp[-1], float(hr.max() * balanced)))
+                # a fragment whose outer end is the sample's end was cut by the sample, not by CT
+                cut = z_lo + margin < hp[-1, 2] < z_hi - margin
+                fragments.append((int(ply[c]) if cut else -1 - c, hp[-1], float(hr.max() * balanced)))
                 continue
             hair_pieces.append((int(ply[c]), hp, hr))
         mid = rc[lo:hi + 1]
