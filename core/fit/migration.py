@@ -14,7 +14,8 @@ Since the angle already matches, Eq. 8's error reduces to the squared
 radius error, integrated over z (trapezoid weights). For each grid point
 ``(R_min, s)`` and every fiber, the best ``R_i`` is linear least squares and
 the best phase ``theta_i0`` is found on a fine grid, all from ten
-per-fiber sums, so the whole grid is a few array operations per ``s``.
+per-fiber sums, so the whole grid costs one pass over the vertices per ``s``
+(:func:`core.fit.kernels.grid_errors`, fiber by fiber on every core).
 ``R_max`` and the radius scale are the same degree of freedom (scaling
 ``R_max``, ``R_min`` by ``a`` and ``R_i`` by ``1/a`` draws the same fiber), so
 ``R_max = 1`` as in all of the authors' files and the grid spans
@@ -30,6 +31,7 @@ import numpy as np
 
 from core.curves import Curves
 from core.errors import FitError
+from core.fit import kernels
 
 __all__ = ["MigrationFit", "LoopHumps", "HumpSums", "hump_sums", "fit_twist", "fit_migration",
            "fit_loop_humps",
@@ -118,35 +120,6 @@ class MigrationFit:
         return self.radius[seg] * (c0 + c1 * np.cos(self.s * theta + self.phase[seg]))
 
 
-def _sums(seg, n, w, r, psi):
-    c, s = np.cos(psi), np.sin(psi)
-    def b(v):
-        return np.bincount(seg, w * v, n)
-    G = np.empty((n, 3, 3))
-    G[:, 0, 0] = b(1.0 + 0 * c)
-    G[:, 0, 1] = G[:, 1, 0] = b(c)
-    G[:, 0, 2] = G[:, 2, 0] = b(s)
-    G[:, 1, 1] = b(c * c)
-    G[:, 1, 2] = G[:, 2, 1] = b(c * s)
-    G[:, 2, 2] = b(s * s)
-    rhs = np.stack([b(r), b(r * c), b(r * s)], axis=1)
-    return G, rhs, b(r * r)
-
-
-def _errors(G, rhs, rr, r_mins, phases):
-    """Per (R_min, phase, fiber) error and R_i of the best radius for that migration."""
-    c0 = 0.5 * (1.0 + r_mins)[:, None]
-    c1 = 0.5 * (1.0 - r_mins)[:, None]
-    a = np.stack([np.broadcast_to(c0, (len(r_mins), len(phases))),
-                  c1 * np.cos(phases)[None, :], -c1 * np.sin(phases)[None, :]], axis=-1)
-    num = a @ rhs.T
-    den = (a[..., :, None] * a[..., None, :]).reshape(*a.shape[:2], 9) @ G.reshape(len(G), 9).T
-    den = np.maximum(den, 1e-300)
-    radius = np.maximum(num / den, 0.0)
-    err = rr[None, None, :] - 2 * radius * num + radius ** 2 * den
-    return np.maximum(err, 0.0), radius
-
-
 def fit_migration(curves: Curves, x: np.ndarray, y: np.ndarray, k: float,
                   rounds: int = 3, outlier_ratio: float = 1.2) -> tuple[MigrationFit, np.ndarray]:
     """Eqs. 7-8, robust to loops: refit without the vertices far above the fitted radius.
@@ -189,19 +162,16 @@ def _grid_fit(curves: Curves, r: np.ndarray, w: np.ndarray, theta: np.ndarray,
     migration. Slower migration cannot be timed from the
     sample and is reported at that smallest ``s``.
     """
-    seg = curves.segment_ids()
-    n = len(curves)
     r_min_grid = np.linspace(0.0, 1.0, 26) if r_min_grid is None else r_min_grid
     starts = curves.offsets[:-1]
     span = float(np.quantile(np.maximum.reduceat(theta, starts) - np.minimum.reduceat(theta, starts), 0.9))
     s_lo = 2.0 * np.pi / max(span, 1e-12)
     s_grid = np.linspace(s_lo, max(4.0, 2.0 * s_lo), 48) if s_grid is None else s_grid
     ph = np.linspace(0.0, 2 * np.pi, phases, endpoint=False)
+    offsets = curves.offsets
     surface = np.empty((len(r_min_grid), len(s_grid)))
     for j, s in enumerate(s_grid):
-        G, rhs, rr = _sums(seg, n, w, r, s * theta)
-        err, _ = _errors(G, rhs, rr, r_min_grid, ph)
-        surface[:, j] = err.min(axis=1).sum(axis=1)
+        surface[:, j] = kernels.grid_errors(offsets, w, r, theta, s, r_min_grid, ph)[0].sum(axis=1)
     i, j = np.unravel_index(np.argmin(surface), surface.shape)
     dr = r_min_grid[1] - r_min_grid[0]
     ds = s_grid[1] - s_grid[0]
@@ -210,19 +180,14 @@ def _grid_fit(curves: Curves, r: np.ndarray, w: np.ndarray, theta: np.ndarray,
     ph_f = np.linspace(0.0, 2 * np.pi, 4 * phases, endpoint=False)
     best = (np.inf, 0.0, 0.0)
     for s in fine_s:
-        G, rhs, rr = _sums(seg, n, w, r, s * theta)
-        err, _ = _errors(G, rhs, rr, fine_r, ph_f)
-        tot = err.min(axis=1).sum(axis=1)
+        tot = kernels.grid_errors(offsets, w, r, theta, s, fine_r, ph_f)[0].sum(axis=1)
         q = int(np.argmin(tot))
         if tot[q] < best[0]:
             best = (float(tot[q]), float(fine_r[q]), float(s))
     _, rmin, s = best
-    G, rhs, rr = _sums(seg, n, w, r, s * theta)
-    err, radius = _errors(G, rhs, rr, np.array([rmin]), ph_f)
-    q = err[0].argmin(axis=0)
-    cols = np.arange(n)
-    return MigrationFit(r_min=rmin, r_max=1.0, s=s, radius=radius[0, q, cols], phase=ph_f[q],
-                        error=err[0, q, cols], grid_r_min=r_min_grid, grid_s=s_grid,
+    err, q, radius = (v[0] for v in kernels.grid_errors(offsets, w, r, theta, s, np.array([rmin]), ph_f))
+    return MigrationFit(r_min=rmin, r_max=1.0, s=s, radius=radius, phase=ph_f[q],
+                        error=err, grid_r_min=r_min_grid, grid_s=s_grid,
                         grid_error=surface)
 
 
@@ -256,21 +221,23 @@ class HumpSums:
     and a bump on the edge of a hump cut off by the fiber's end would fit a
     0.5 % wobble with a gain of 0.2 or more.
 
-    All phases are held at once: ``fiber`` is (5, phases, fibers); the humps
-    of phase ``q`` are ``start[q]:start[q + 1]`` of the flat ``hump`` (8, all
-    humps), ``peak`` and ``whole``, hump ``seg * humps[q] + j - offset[q]``
-    of fiber ``seg``, and ``hump_fiber`` is each hump's ``q * fibers + seg``.
+    All phases are held at once: ``fiber`` is (5, phases, fibers); the flat
+    ``hump`` (8, humps), ``peak`` and ``whole`` hold each fiber's own humps
+    only, those its vertices lie on (a piece of a broken fiber covers a few
+    of the sample's humps, so holding every fiber's every hump would grow
+    with pieces times length): hump ``j`` of fiber ``seg`` at phase ``q`` is
+    ``first[q, seg] + j - low[q, seg]``, and ``hump_fiber`` is each hump's
+    ``q * fibers + seg``. The sums are taken by :func:`core.fit.kernels.hump_sums`.
     """
 
     phases: np.ndarray
     fiber: np.ndarray
     hump: np.ndarray
     hump_fiber: np.ndarray
-    start: np.ndarray
+    first: np.ndarray
+    low: np.ndarray
     peak: np.ndarray
     whole: np.ndarray
-    offset: np.ndarray
-    humps: np.ndarray
     rr: np.ndarray
 
 
@@ -313,37 +280,18 @@ def hump_sums(curves: Curves, r: np.ndarray, w: np.ndarray, theta: np.ndarray, s
     """
     seg = curves.segment_ids()
     n = len(curves)
-    lo, hi = (a[seg] for a in (_fiber_ends(curves, theta) if ends is None else ends))
-    to_lo, to_hi = s * (theta - lo), s * (hi - theta)
+    lo, hi = _fiber_ends(curves, theta) if ends is None else ends
     grid = np.linspace(0.0, 2 * np.pi, phases, endpoint=False)
-    fiber, hump, peak, whole, offset, humps = [], [], [], [], [], []
-    for ph in grid:
-        psi = s * theta + ph
-        j, h = _loop_ramp(psi, to_lo, to_hi)
-        before = psi <= 2 * np.pi * j
-        j0 = int(j.min())
-        j -= j0
-        J = int(j.max()) + 1
-        key = seg * J + j
-        cs = np.cos(psi)
-        wh = w * h
-        whh = wh * h
-        fiber.append(np.stack([np.bincount(seg, v, n) for v in (w, w * cs, w * cs * cs, w * r, w * r * cs)]))
-        per_hump = (wh, wh * cs, wh * cs * cs, whh, whh * cs, whh * cs * cs, wh * r, wh * r * cs)
-        hump.append(np.stack([np.bincount(key, v, n * J) for v in per_hump]))
-        top = np.full(n * J, -np.inf)
-        np.maximum.at(top, key, r)
-        peak.append(top)
-        whole.append((np.bincount(key, before, n * J) > 0) & (np.bincount(key, ~before, n * J) > 0))
-        offset.append(j0)
-        humps.append(J)
-    humps = np.array(humps)
-    q = np.repeat(np.arange(phases), n * humps)
-    return HumpSums(phases=grid, fiber=np.stack(fiber, axis=1), hump=np.concatenate(hump, axis=1),
-                    hump_fiber=q * n + np.concatenate([np.arange(n * J) // J for J in humps]),
-                    start=np.concatenate([[0], np.cumsum(n * humps)]), peak=np.concatenate(peak),
-                    whole=np.concatenate(whole), offset=np.array(offset), humps=humps,
-                    rr=np.bincount(seg, w * r * r, n))
+    # every fiber's humps at every phase: those from its first vertex's to its last's
+    own_lo, own_hi = _fiber_ends(curves, theta)
+    low = _hump_index(s * own_lo[None, :] + grid[:, None])
+    count = _hump_index(s * own_hi[None, :] + grid[:, None]) - low + 1
+    first = np.cumsum(count).reshape(count.shape) - count
+    fiber, hump, peak, whole = kernels.hump_sums(curves.offsets, w, r, theta, lo, hi, s, grid, first, low,
+                                                 int(count.sum()))
+    return HumpSums(phases=grid, fiber=fiber, hump=hump,
+                    hump_fiber=np.repeat(np.arange(count.size), count.ravel()), first=first, low=low,
+                    peak=peak, whole=whole, rr=np.bincount(seg, w * r * r, n))
 
 
 # A fiber's R_i and its loops are told apart only where at least this share of the R_i column's
@@ -364,32 +312,9 @@ def _humps_nnls(A, a, B, C, b, fib, min_gain: float, iterations: int) -> tuple[n
     ``min_gain R_i``, and those of a fiber whose R_i they could stand in for
     (see ``_SEPARABLE``), are dropped and R_i solved again, until none is.
     """
-    n = len(A)
-    Ap = np.where(A > 0, A, 1.0)
-    BC = np.where(C > 0, B / np.where(C > 0, C, 1.0), 0.0)
-    bC = np.where(C > 0, b / np.where(C > 0, C, 1.0), 0.0)
-    BB, Bb = BC * B, BC * b
-
-    def newton(allowed):
-        active = allowed
-        for _ in range(iterations):
-            S = A - np.bincount(fib, BB * active, n)
-            R = np.maximum((a - np.bincount(fib, Bb * active, n)) / np.where(S > 0, S, 1.0), 0.0)
-            free = bC - R[fib] * BC
-            now = allowed & (free > 0)
-            if np.array_equal(now, active):
-                break
-            active = now
-        return R, free, active, S
-
-    allowed = C > 0
-    for _ in range(iterations):
-        R, free, active, S = newton(allowed)
-        drop = active & ((free < min_gain * R[fib]) | (S <= _SEPARABLE * Ap)[fib])
-        if not drop.any():
-            break
-        allowed = allowed & ~drop
-    return R, np.where(active, np.maximum(free, 0.0), 0.0)
+    counts = np.bincount(fib, minlength=len(A))
+    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    return kernels.humps_nnls(A, a, B, C, b, first, counts, min_gain, _SEPARABLE, iterations)
 
 
 def _solve_humps(sums: HumpSums, r_min: float, min_peak: float, min_gain: float,
@@ -421,10 +346,8 @@ def _humps_at(curves: Curves, theta: np.ndarray, s: float, sums: HumpSums, r_min
     seg = curves.segment_ids()
     q = best[seg]
     psi = s * theta + sums.phases[q]
-    j = _hump_index(psi) - sums.offset[q]
-    key = seg * sums.humps[q] + j
-    return LoopHumps(radius=radius, phase=sums.phases[best], error=err, gain=gains[sums.start[q] + key],
-                     hump=key)
+    key = sums.first[q, seg] + _hump_index(psi) - sums.low[q, seg]
+    return LoopHumps(radius=radius, phase=sums.phases[best], error=err, gain=gains[key], hump=key)
 
 
 def fit_loop_humps(curves: Curves, r: np.ndarray, w: np.ndarray, theta: np.ndarray, r_min: float,

@@ -1,0 +1,249 @@
+"""Compiled inner loops of the migration stage (Eqs. 7-8), run on every core.
+
+Both kernels work fiber by fiber (numba ``prange``): every fiber's sums and
+its best phase are independent of the others', so the work splits over the
+cores without any reduction between threads, and no array larger than one
+value per (grid point, fiber) is built. They compute what the numpy
+formulation in :mod:`core.fit.migration` describes, in the same order of
+operations as far as a loop allows (sums over a fiber's vertices in vertex
+order, as ``np.bincount`` takes them), so fits agree with it to rounding.
+
+The threads come from numba's ``workqueue`` layer unless
+``NUMBA_THREADING_LAYER`` says otherwise: GNU OpenMP, numba's other choice
+here, keeps its idle threads spinning, which on a loaded machine costs more
+CPU than the second core gives, and cannot be used again in a forked
+process (the worker's pool). The workqueue does not take launches from two
+threads at once, so launches are serialised by a lock.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+
+import numba
+import numpy as np
+from numba import njit, prange
+
+if "NUMBA_THREADING_LAYER" not in os.environ:
+    numba.config.THREADING_LAYER = "workqueue"
+
+_LAUNCH = threading.Lock()
+
+
+def grid_errors(offsets, w, r, theta, s, r_mins, phases):
+    """Per (R_min, fiber) the error, phase index and R_i of the best phase (:func:`_grid_errors`)."""
+    with _LAUNCH:
+        return _grid_errors(offsets, w, r, theta, float(s), r_mins, phases)
+
+
+def humps_nnls(A, a, B, C, b, first, count, min_gain, separable, iterations):
+    """(R_i, c_j) of the loop model's non-negative least squares (:func:`_humps_nnls`)."""
+    with _LAUNCH:
+        return _humps_nnls(A, a, B, C, b, first, count, float(min_gain), float(separable), int(iterations))
+
+__all__ = ["grid_errors", "humps_nnls", "hump_sums"]
+
+
+@njit(cache=True, parallel=True)
+def _grid_errors(offsets, w, r, theta, s, r_mins, phases):  # pragma: no cover - compiled
+    """Eq. 8 on a (R_min, phase) grid at one ``s``: per (R_min, fiber) the best phase's error.
+
+    A fiber's radius model at ``(R_min, theta_i0)`` is ``R_i (c0 + c1 cos(s theta + theta_i0))``
+    with ``c0, c1 = (1 +- R_min) / 2``; with ``psi = s theta`` it is linear in the
+    fiber's ten weighted sums of ``1, cos psi, sin psi`` and their products with
+    ``r``, and the best ``R_i >= 0`` is a ratio of two of their quadratic forms.
+    Returns ``(error, phase index, R_i)``, each ``(len(r_mins), fibers)``, at the
+    phase of least error (the first of equal ones).
+    """
+    n = len(offsets) - 1
+    nr, npk = len(r_mins), len(phases)
+    err = np.empty((nr, n))
+    arg = np.empty((nr, n), np.int64)
+    rad = np.empty((nr, n))
+    cp = np.cos(phases)
+    sp = np.sin(phases)
+    for f in prange(n):
+        g00 = g01 = g02 = g11 = g12 = g22 = 0.0
+        h0 = h1 = h2 = rr = 0.0
+        for v in range(offsets[f], offsets[f + 1]):
+            psi = s * theta[v]
+            c = np.cos(psi)
+            si = np.sin(psi)
+            wv = w[v]
+            rv = r[v]
+            g00 += wv
+            g01 += wv * c
+            g02 += wv * si
+            g11 += wv * (c * c)
+            g12 += wv * (c * si)
+            g22 += wv * (si * si)
+            h0 += wv * rv
+            h1 += wv * (rv * c)
+            h2 += wv * (rv * si)
+            rr += wv * (rv * rv)
+        for i in range(nr):
+            c0 = 0.5 * (1.0 + r_mins[i])
+            c1 = 0.5 * (1.0 - r_mins[i])
+            best = np.inf
+            bq = 0
+            br = 0.0
+            for q in range(npk):
+                a0 = c0
+                a1 = c1 * cp[q]
+                a2 = -c1 * sp[q]
+                num = a0 * h0 + a1 * h1 + a2 * h2
+                den = (a0 * a0 * g00 + a1 * a1 * g11 + a2 * a2 * g22
+                       + 2.0 * (a0 * a1 * g01 + a0 * a2 * g02 + a1 * a2 * g12))
+                den = max(den, 1e-300)
+                radius = max(num / den, 0.0)
+                e = max(rr - 2.0 * radius * num + radius * radius * den, 0.0)
+                if e < best:
+                    best = e
+                    bq = q
+                    br = radius
+            err[i, f] = best
+            arg[i, f] = bq
+            rad[i, f] = br
+    return err, arg, rad
+
+
+@njit(cache=True, parallel=True)
+def _humps_nnls(A, a, B, C, b, first, count, min_gain, separable, iterations):  # pragma: no cover
+    """(R_i, c_j) of the loop model's non-negative least squares, one (phase, fiber) per task.
+
+    ``A``, ``a`` per (phase, fiber) ``t``; ``B``, ``C``, ``b`` per hump, the humps
+    of ``t`` being ``first[t]:first[t] + count[t]``. The method is that of
+    :func:`core.fit.migration._humps_nnls` (Newton's method on the slope of the
+    error in R_i with the active humps eliminated; then the humps below
+    ``min_gain R_i``, or all of a fiber's when its R_i keeps less than
+    ``separable`` of its weight, are dropped and R_i solved again).
+    """
+    N = len(A)
+    R = np.zeros(N)
+    c = np.zeros(len(B))
+    # per-hump scratch, each task on its own humps' slots
+    BC = np.zeros(len(B))
+    bC = np.zeros(len(B))
+    free = np.zeros(len(B))
+    allowed = C > 0
+    active = np.zeros(len(B), np.bool_)
+    for t in prange(N):
+        lo = first[t]
+        hi = lo + count[t]
+        Ap = A[t] if A[t] > 0 else 1.0
+        for j in range(lo, hi):
+            if allowed[j]:
+                BC[j] = B[j] / C[j]
+                bC[j] = b[j] / C[j]
+        Rt = 0.0
+        for _ in range(iterations):
+            for j in range(lo, hi):
+                active[j] = allowed[j]
+            S = A[t]
+            for _k in range(iterations):
+                sbb = 0.0
+                sbb2 = 0.0
+                for j in range(lo, hi):
+                    if active[j]:
+                        sbb += BC[j] * B[j]
+                        sbb2 += BC[j] * b[j]
+                S = A[t] - sbb
+                Rt = max((a[t] - sbb2) / (S if S > 0 else 1.0), 0.0)
+                same = True
+                for j in range(lo, hi):
+                    free[j] = bC[j] - Rt * BC[j]
+                    now = allowed[j] and free[j] > 0
+                    if now != active[j]:
+                        same = False
+                    active[j] = now
+                if same:
+                    break
+            drop = False
+            weak = S <= separable * Ap
+            for j in range(lo, hi):
+                if active[j] and (free[j] < min_gain * Rt or weak):
+                    allowed[j] = False
+                    drop = True
+            if not drop:
+                break
+        R[t] = Rt
+        for j in range(lo, hi):
+            c[j] = max(free[j], 0.0) if active[j] else 0.0
+    return R, c
+
+
+def hump_sums(offsets, w, r, theta, lo, hi, s, phases, first, low, humps):
+    """The per-fiber and per-hump sums of the loop model at every phase (:func:`_hump_sums`)."""
+    with _LAUNCH:
+        return _hump_sums(offsets, w, r, theta, lo, hi, float(s), phases, first, low, int(humps))
+
+
+@njit(cache=True, parallel=True)
+def _hump_sums(offsets, w, r, theta, lo, hi, s, phases, first, low, humps):  # pragma: no cover - compiled
+    """Sums of :class:`core.fit.migration.HumpSums`, one (phase, fiber) per task.
+
+    At phase ``phases[q]`` a vertex of fiber ``f`` lies on hump ``j`` (the one
+    centred on ``psi = s theta + phases[q] = 2 pi j``); its slot is
+    ``first[q, f] + j - low[q, f]``, of ``humps`` in all. ``lo``, ``hi`` are every fiber's ``theta``
+    where its loops' ramps end. Returns ``fiber`` (5, phases, fibers): the sums
+    of ``w``, ``w cos``, ``w cos^2``, ``w r``, ``w r cos``; ``hump`` (8, humps):
+    those of ``w h``, ``w h cos``, ``w h cos^2``, ``w h^2``, ``w h^2 cos``,
+    ``w h^2 cos^2``, ``w h r``, ``w h r cos`` (``h`` the ramp of
+    :func:`core.fit.migration._loop_ramp`); each hump's largest ``r`` and
+    whether the fiber has vertices on both sides of its centre.
+    """
+    n = len(offsets) - 1
+    P = len(phases)
+    H = humps
+    fiber = np.zeros((5, P, n))
+    hump = np.zeros((8, H))
+    peak = np.full(H, -np.inf)
+    below = np.zeros(H, np.bool_)
+    above = np.zeros(H, np.bool_)
+    two_pi = 2.0 * np.pi
+    for t in prange(P * n):
+        q = t // n
+        f = t - q * n
+        ph = phases[q]
+        base = first[q, f] - low[q, f]
+        s1 = sc = scc = sr = src = 0.0
+        for v in range(offsets[f], offsets[f + 1]):
+            psi = s * theta[v] + ph
+            j = np.floor(psi / two_pi + 0.5)
+            d = psi - two_pi * j
+            to_lo = s * (theta[v] - lo[f])
+            to_hi = s * (hi[f] - theta[v])
+            width = min(to_lo - d if d <= 0 else to_hi + d, np.pi)
+            h = np.cos(0.5 * np.pi * min(abs(d) / max(width, 1e-12), 1.0))
+            k = base + np.int64(j)
+            cs = np.cos(psi)
+            wv = w[v]
+            rv = r[v]
+            s1 += wv
+            sc += wv * cs
+            scc += wv * cs * cs
+            sr += wv * rv
+            src += wv * rv * cs
+            wh = wv * h
+            whh = wh * h
+            hump[0, k] += wh
+            hump[1, k] += wh * cs
+            hump[2, k] += wh * cs * cs
+            hump[3, k] += whh
+            hump[4, k] += whh * cs
+            hump[5, k] += whh * cs * cs
+            hump[6, k] += wh * rv
+            hump[7, k] += wh * rv * cs
+            if rv > peak[k]:
+                peak[k] = rv
+            if psi <= two_pi * j:
+                below[k] = True
+            else:
+                above[k] = True
+        fiber[0, q, f] = s1
+        fiber[1, q, f] = sc
+        fiber[2, q, f] = scc
+        fiber[3, q, f] = sr
+        fiber[4, q, f] = src
+    return fiber, hump, peak, below & above
