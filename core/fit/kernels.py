@@ -1,12 +1,11 @@
-"""Compiled inner loops of the migration stage (Eqs. 7-8), run on every core.
+"""Compiled inner loops of the migration stage (Eqs. 7-8) and the orbit fit, run on every core.
 
-Both kernels work fiber by fiber (numba ``prange``): every fiber's sums and
+Every kernel works fiber by fiber (numba ``prange``): every fiber's sums and
 its best phase are independent of the others', so the work splits over the
 cores without any reduction between threads, and no array larger than one
-value per (grid point, fiber) is built. They compute what the numpy
-formulation in :mod:`core.fit.migration` describes, in the same order of
-operations as far as a loop allows (sums over a fiber's vertices in vertex
-order, as ``np.bincount`` takes them), so fits agree with it to rounding.
+value per (grid point, fiber) is built. They compute what the formulations
+in :mod:`core.fit.migration` and :mod:`core.fit.orbits` describe, summing
+over a fiber's vertices in vertex order (as ``np.bincount`` does).
 
 The threads come from numba's ``workqueue`` layer unless
 ``NUMBA_THREADING_LAYER`` says otherwise: GNU OpenMP, numba's other choice
@@ -42,7 +41,7 @@ def humps_nnls(A, a, B, C, b, first, count, min_gain, separable, iterations):
     with _LAUNCH:
         return _humps_nnls(A, a, B, C, b, first, count, float(min_gain), float(separable), int(iterations))
 
-__all__ = ["grid_errors", "humps_nnls", "hump_sums"]
+__all__ = ["grid_errors", "humps_nnls", "hump_sums", "orbit_sums", "orbit_residual"]
 
 
 @njit(cache=True, parallel=True)
@@ -247,3 +246,79 @@ def _hump_sums(offsets, w, r, theta, lo, hi, s, phases, first, low, humps):  # p
         fiber[3, q, f] = sr
         fiber[4, q, f] = src
     return fiber, hump, peak, below & above
+
+
+def orbit_sums(offsets, z, w, turn, vertex, k, q):
+    """Per-fiber sums of the orbit model at ``(k, q)`` (:func:`_orbit_sums`)."""
+    with _LAUNCH:
+        return _orbit_sums(offsets, z, w, turn, vertex, float(k), float(q))
+
+
+def orbit_residual(offsets, z, w, turn, vertex, k, q, x, beta):
+    """Every vertex's residual and every fiber's weighted squared residual (:func:`_orbit_residual`)."""
+    with _LAUNCH:
+        return _orbit_residual(offsets, z, w, turn, vertex, float(k), float(q), x, beta)
+
+
+@njit(cache=True, inline="always")
+def _cis(t):  # pragma: no cover - compiled
+    """``e^{it}`` of a real ``t``."""
+    return complex(np.cos(t), np.sin(t))
+
+
+@njit(cache=True, parallel=True)
+def _orbit_sums(offsets, z, w, turn, vertex, k, q):  # pragma: no cover - compiled
+    """The sums of :meth:`core.fit.orbits._Orbits.solve`, one fiber per task.
+
+    With ``g = (e^{i(k+q)z}, e^{i(k-q)z})`` the orbit columns and ``d = (1, z,
+    e^{ikz} turn)`` the global ones, each fiber's vertex-weighted sums (weights
+    ``vertex``): column 0 ``conj(g0) g1``, 1-6 ``conj(g_a) d_b`` (a-major), 7-8
+    ``conj(g_a) w``, 9-17 ``conj(d_a) d_b``, 18-20 ``conj(d_a) w``.
+    """
+    n = len(offsets) - 1
+    out = np.zeros((n, 21), np.complex128)
+    for f in prange(n):
+        acc = np.zeros(21, np.complex128)
+        for v in range(offsets[f], offsets[f + 1]):
+            zv = z[v]
+            m = vertex[v]
+            e0 = _cis((k + q) * zv)
+            e1 = _cis((k - q) * zv)
+            d = (1.0 + 0j, zv + 0j, _cis(k * zv) * turn[v])
+            c0 = np.conj(e0) * m
+            c1 = np.conj(e1) * m
+            acc[0] += c0 * e1
+            for b in range(3):
+                acc[1 + b] += c0 * d[b]
+                acc[4 + b] += c1 * d[b]
+            acc[7] += c0 * w[v]
+            acc[8] += c1 * w[v]
+            for a in range(3):
+                ca = np.conj(d[a]) * m
+                for b in range(3):
+                    acc[9 + 3 * a + b] += ca * d[b]
+                acc[18 + a] += ca * w[v]
+        out[f] = acc
+    return out
+
+
+@njit(cache=True, parallel=True)
+def _orbit_residual(offsets, z, w, turn, vertex, k, q, x, beta):  # pragma: no cover - compiled
+    """``|w - model|`` at every vertex and its ``vertex``-weighted sum of squares per fiber.
+
+    The model is ``x0 + x1 z + x2 e^{ikz} turn + beta_f0 e^{i(k+q)z} + beta_f1 e^{i(k-q)z}``.
+    """
+    n = len(offsets) - 1
+    res = np.empty(len(z))
+    per = np.zeros(n)
+    for f in prange(n):
+        acc = 0.0
+        for v in range(offsets[f], offsets[f + 1]):
+            zv = z[v]
+            model = (x[0] + x[1] * zv + x[2] * (_cis(k * zv) * turn[v])
+                     + beta[f, 0] * _cis((k + q) * zv) + beta[f, 1] * _cis((k - q) * zv))
+            e = abs(w[v] - model)
+            res[v] = e
+            acc += vertex[v] * e * e
+        per[f] = acc
+    return res, per

@@ -21,7 +21,8 @@ the sum of a co- and a counter-rotating circle is any ellipse, Eq. 2 with
 the e_X, e_Y roll). For fixed ``(k, q)`` this is linear; the per-fiber
 ``A, B`` are eliminated fiber by fiber (a 2 x 2 block each) and the
 remaining three global unknowns solved from the Schur complement, so one
-evaluation costs a few sums over the vertices; ``(k, q)`` is found by
+evaluation costs two passes over the vertices (:func:`core.fit.kernels.orbit_sums`,
+fiber by fiber on every core); ``(k, q)`` is found by
 Nelder-Mead on the remaining squared error. Migration (Eq. 3) adds terms
 at ``k + (1 +- s) q`` the model leaves in the residual; they average out
 over fibers with random migration phases.
@@ -45,6 +46,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from core.curves import Curves
+from core.fit import kernels
 from core.fit.migration import fit_twist
 from core.fit.plies import PlyHelix
 from core.fit.untie import untie, z_extent
@@ -57,8 +59,9 @@ class _Orbits:
 
     def __init__(self, curves: Curves, ply: np.ndarray, plies: int) -> None:
         self.seg = curves.segment_ids()
+        self.offsets = curves.offsets
         self.n = len(curves)
-        self.z = curves.points[:, 2]
+        self.z = np.ascontiguousarray(curves.points[:, 2])
         self.w = curves.points[:, 0] + 1j * curves.points[:, 1]
         self.turn = np.exp(2j * np.pi * np.asarray(ply, np.float64)[self.seg] / plies)
         self.vertex = np.ones(len(self.z))
@@ -66,10 +69,6 @@ class _Orbits:
     def kept(self) -> np.ndarray:
         """Per fiber, the number of its vertices still in the fit."""
         return np.bincount(self.seg, self.vertex, self.n)
-
-    def _sum(self, v: np.ndarray) -> np.ndarray:
-        v = v * self.vertex
-        return np.bincount(self.seg, v.real, self.n) + 1j * np.bincount(self.seg, v.imag, self.n)
 
     def solve(self, k: float, q: float, weight: np.ndarray,
               slack: float) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
@@ -79,22 +78,20 @@ class _Orbits:
         0 enforces it, larger values trust the data more.
         """
         f = weight
-        fv = f[self.seg] * self.vertex
-        g = [np.exp(1j * (k + q) * self.z), np.exp(1j * (k - q) * self.z)]
-        d = [np.ones_like(self.w), self.z.astype(np.complex128), np.exp(1j * k * self.z) * self.turn]
+        sums = kernels.orbit_sums(self.offsets, self.z, self.w, self.turn, self.vertex, k, q)
         n = self.kept()
-        # per-fiber Gram blocks (Hermitian): G^H G, G^H D, G^H w
+        # per-fiber Gram blocks (Hermitian): G^H G, G^H D, G^H w; and the global D^H D, D^H w
         gg = np.empty((self.n, 2, 2), np.complex128)
         gg[:, 0, 0] = n
         gg[:, 1, 1] = n
-        gg[:, 0, 1] = self._sum(np.conj(g[0]) * g[1])
+        gg[:, 0, 1] = sums[:, 0]
         gg[:, 1, 0] = np.conj(gg[:, 0, 1])
         gg += 1e-9 * np.maximum(n, 1)[:, None, None] * np.eye(2)
-        gd = np.stack([np.stack([self._sum(np.conj(gi) * dj) for dj in d], axis=-1) for gi in g], axis=1)
-        gw = np.stack([self._sum(np.conj(gi) * self.w) for gi in g], axis=1)
-        dd = np.array([[np.sum(fv * np.conj(di) * dj) for dj in d] for di in d])
-        dw = np.array([np.sum(fv * np.conj(di) * self.w) for di in d])
-        inv = np.linalg.inv(gg)
+        gd = sums[:, 1:7].reshape(self.n, 2, 3)
+        gw = sums[:, 7:9]
+        dd = (f @ sums[:, 9:18]).reshape(3, 3)
+        dw = f @ sums[:, 18:21]
+        inv = _inverse(gg)
         inv_gd = inv @ gd
         inv_gw = np.einsum("fab,fb->fa", inv, gw)
         M = dd - np.einsum("f,fab,fbc->ac", f, np.conj(np.transpose(gd, (0, 2, 1))), inv_gd)
@@ -111,10 +108,18 @@ class _Orbits:
         sol = np.linalg.solve(system, np.concatenate([b, [gval]]))
         x, nu = sol[:3], sol[3]
         beta = inv_gw - np.einsum("fab,b->fa", inv_gd, x) - inv[:, :, 0] * (n * nu)[:, None]
-        model = sum(x[j] * d[j] for j in range(3)) + beta[self.seg, 0] * g[0] + beta[self.seg, 1] * g[1]
-        self.residual = np.abs(self.w - model)
-        per_fiber = np.bincount(self.seg, self.vertex * self.residual ** 2, self.n)
+        self.residual, per_fiber = kernels.orbit_residual(self.offsets, self.z, self.w, self.turn,
+                                                          self.vertex, k, q, x, np.ascontiguousarray(beta))
         return float(np.sum(f * per_fiber)), x, per_fiber, beta[:, 0]
+
+
+def _inverse(m: np.ndarray) -> np.ndarray:
+    """The inverses of a stack of 2 x 2 matrices (the per-fiber Gram blocks, never singular)."""
+    det = m[:, 0, 0] * m[:, 1, 1] - m[:, 0, 1] * m[:, 1, 0]
+    out = np.empty_like(m)
+    out[:, 0, 0], out[:, 1, 1] = m[:, 1, 1] / det, m[:, 0, 0] / det
+    out[:, 0, 1], out[:, 1, 0] = -m[:, 0, 1] / det, -m[:, 1, 0] / det
+    return out
 
 
 def fit_orbits(fibers: Curves, ply: np.ndarray, helix: PlyHelix, rounds: int = 2,
