@@ -28,6 +28,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--report", metavar="REPORT.json", default=None, help="write the fit report")
     p.add_argument("--plots", metavar="DIR", default=None, help="write PNG plots of the report")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary line")
     p.set_defaults(run=_run)
 
 
@@ -75,7 +76,7 @@ def _run(args: argparse.Namespace) -> int:
     for i, path in enumerate(args.fibers):
         centers = _read(args.ply_centers[i]) if args.ply_centers else None
         samples.append(MeasuredSample(_read(path), centers))
-    progress, close = _progress_bar(not args.no_progress)
+    progress, close = _progress_bar(not (args.no_progress or args.quiet))
     try:
         result = fit_yarn(samples, FitOptions(plies=args.plies), progress)
     finally:
@@ -93,6 +94,8 @@ def _run(args: argparse.Namespace) -> int:
         from core.fit.report import write_plots
 
         write_plots(result.report, args.plots)
+    if args.quiet:
+        return 0
     total = sum(result.timings.values())
     spread = result.report["density"]["distribution_spread_ks"]
     print(f"fitted {result.params.plies} plies x {result.params.fibers_per_ply} fibers in {total:.1f} s "

@@ -1,0 +1,66 @@
+"""The fit's compiled kernels (core.fit.kernels) against the formulas they compile; ``yarnfit fit -q``."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+
+from core.curves import Curves
+from core.fit import kernels
+from tests.conftest import reference_path
+
+
+def _curves(seed: int) -> tuple[Curves, np.ndarray, np.ndarray, np.ndarray]:
+    g = np.random.default_rng(seed)
+    counts = g.integers(2, 40, 30)
+    offsets = np.concatenate([[0], np.cumsum(counts)])
+    theta = np.concatenate([np.sort(g.uniform(-8, 8, c)) for c in counts])
+    curves = Curves(np.column_stack([np.zeros((len(theta), 2)), theta]), offsets)
+    return curves, g.uniform(0.1, 1.0, len(theta)), g.uniform(0.2, 1.1, len(theta)), theta
+
+
+def test_grid_errors_is_the_least_squares_of_eq_8():
+    # per (R_min, phase, fiber): R_i = <r, m> / <m, m> (at least 0), error <r - R_i m, r - R_i m>;
+    # the kernel keeps the best phase. Rounding only: 1e-9 relative.
+    curves, w, r, theta = _curves(1)
+    r_mins, phases, s = np.array([0.0, 0.4, 0.9]), np.linspace(0, 2 * np.pi, 16, endpoint=False), 1.3
+    err, arg, rad = kernels.grid_errors(curves.offsets, w, r, theta, s, r_mins, phases)
+    for f in range(len(curves)):
+        sl = slice(curves.offsets[f], curves.offsets[f + 1])
+        for i, rm in enumerate(r_mins):
+            m = 0.5 * (1 + rm) + 0.5 * (1 - rm) * np.cos(s * theta[sl][None, :] + phases[:, None])
+            R = np.maximum((m * w[sl] * r[sl]).sum(1) / (m * w[sl] * m).sum(1), 0.0)
+            e = ((r[sl] - R[:, None] * m) ** 2 * w[sl]).sum(1)
+            assert arg[i, f] == np.argmin(e)
+            assert np.isclose(err[i, f], e.min(), rtol=1e-9, atol=1e-12)
+            assert np.isclose(rad[i, f], R[np.argmin(e)], rtol=1e-9)
+
+
+def test_orbit_sums_are_the_fibers_gram_sums():
+    curves, w, _, z = _curves(2)
+    vertex = (np.arange(len(z)) % 7 != 0).astype(np.float64)
+    wc = w + 1j * np.sin(z)
+    turn = np.exp(2j * np.pi * (np.arange(len(z)) % 3) / 3)
+    k, q = 2.1, -0.7
+    sums = kernels.orbit_sums(curves.offsets, z, wc, turn, vertex, k, q)
+    g = [np.exp(1j * (k + q) * z), np.exp(1j * (k - q) * z)]
+    d = [np.ones_like(z), z, np.exp(1j * k * z) * turn]
+    cols = ([np.conj(g[0]) * g[1]] + [np.conj(a) * b for a in g for b in d] + [np.conj(a) * wc for a in g]
+            + [np.conj(a) * b for a in d for b in d] + [np.conj(a) * wc for a in d])
+    seg = curves.segment_ids()
+    for c, v in enumerate(cols):
+        want = np.bincount(seg, (vertex * v).real) + 1j * np.bincount(seg, (vertex * v).imag)
+        assert np.allclose(sums[:, c], want, rtol=1e-12, atol=1e-12)
+
+
+def test_cli_fit_quiet_prints_nothing(tmp_path):
+    out = tmp_path / "p.json"
+    code = "import sys; from core.cli import main; sys.exit(main(sys.argv[1:]))"
+    args = ["fit", str(reference_path("rayon2")), "-o", str(out), "-q"]
+    r = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert r.stderr == "" and r.stdout == ""
+    assert json.loads(out.read_text())["plies"] == 2
