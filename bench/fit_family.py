@@ -38,6 +38,11 @@ _RELATIVE = ("ply_radius", "ply_pitch", "fiber_pitch", "ellipse_x", "ellipse_y",
              "hair_density")
 
 
+def _size(y) -> float:
+    """Fiber length of a family yarn (its fit's cost grows with it)."""
+    return y.length * y.truth.plies * y.truth.fibers_per_ply
+
+
 def run(job: tuple[int, str]) -> dict:
     seed, mode = job
     start = time.perf_counter()
@@ -66,7 +71,7 @@ def main() -> None:
     a, b = (int(x) for x in args.seeds.split(":"))
     jobs = [(s, m) for s in range(a, b) for m in args.modes.split(",")]
     # the longest yarns first, so the pool does not end on one of them
-    jobs.sort(key=lambda j: -family_yarn(j[0]).length * family_yarn(j[0]).truth.plies)
+    jobs.sort(key=lambda j: -_size(family_yarn(j[0])))
     start = time.perf_counter()
     with Pool(args.workers) as pool:
         results = sorted(pool.imap_unordered(run, jobs), key=lambda r: (r["seed"], r["mode"]))

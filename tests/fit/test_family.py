@@ -32,10 +32,20 @@ def family_fit(seed: int, mode: str) -> tuple[YarnParams, Yardstick, FamilyYarn]
     return fit, Yardstick.generated(y.truth, y.length, seed), y
 
 
-CASES = []
+# (seed, mode): K, fibers per ply, length, traits, damage (mean piece length, shape)
+CASES = [
+    (0, "fibers"),    # K 2, 43, 1 cm, overlap (e_X 1.37 x R_ply / 2) and few; pieces 0.11 cm, exp
+    (0, "tracked"),
+    (4, "fibers"),    # K 5, 36, 0.5 cm, few; pieces 0.94 cm, log-normal
+    (15, "tracked"),  # K 2, 41, 1 cm, overlap (1.37) and few; 0.18 cm, log-normal
+    (16, "tracked"),  # K 2, 44, 1 cm, few; 0.77 cm, log-normal
+    (19, "fibers"),   # K 3, 66, 0.5 cm; 0.17 cm, log-normal
+    (23, "fibers"),   # K 3, 49, 0.5 cm, overlap (1.24) and loops on 64 % of the fibers; 0.29 cm
+    (23, "tracked"),
+]
 
-# (seed, mode, criterion) -> cause, measured
-KNOWN_GAPS: dict[tuple[int, str, str], str] = {}
+# (seed, mode, criterion) the fit misses on CASES, with its cause; none today
+KNOWN_GAPS: set[tuple[int, str, str]] = set()
 
 
 @pytest.mark.parametrize(("seed", "mode"), CASES)
