@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import least_squares
+from scipy.signal import czt
 
 from core.curves import Curves
 from core.errors import FitError
@@ -113,12 +114,16 @@ def _slab_sums(points: np.ndarray, length: float, harmonics: range, kmax: float)
 
 
 def _periodogram(slabs: _Slabs, K: int, ks: np.ndarray) -> np.ndarray:
-    out = np.empty(len(ks), np.complex128)
-    s = slabs.sums[K]
-    for a in range(0, len(ks), 256):
-        block = ks[a:a + 256]
-        out[a:a + 256] = np.exp(-1j * K * np.outer(block, slabs.z)) @ s
-    return out / slabs.radius_weight
+    """``sum_i s_i e^{-i K k z_i}`` over the slabs at the evenly spaced wavenumbers ``ks``.
+
+    Slabs and wavenumbers both evenly spaced make it a chirp z-transform, so
+    it costs O((slabs + ks) log) instead of slabs times ks (which grew with
+    the square of the sample's length).
+    """
+    z0, h = slabs.z[0], slabs.z[1] - slabs.z[0]
+    k0, dk = ks[0], (ks[1] - ks[0]) if len(ks) > 1 else 0.0
+    out = czt(slabs.sums[K], len(ks), w=np.exp(-1j * K * dk * h), a=np.exp(1j * K * k0 * h))
+    return out * np.exp(-1j * K * ks * z0) / slabs.radius_weight
 
 
 def _k_step(length: float, K: int) -> float:
