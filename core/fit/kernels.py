@@ -41,7 +41,7 @@ def humps_nnls(A, a, B, C, b, first, count, min_gain, separable, iterations):
     with _LAUNCH:
         return _humps_nnls(A, a, B, C, b, first, count, float(min_gain), float(separable), int(iterations))
 
-__all__ = ["grid_errors", "humps_nnls", "hump_sums", "orbit_sums", "orbit_residual"]
+__all__ = ["grid_errors", "humps_nnls", "hump_sums", "orbit_sums", "orbit_residual", "turned_means"]
 
 
 @njit(cache=True, parallel=True)
@@ -322,3 +322,22 @@ def _orbit_residual(offsets, z, w, turn, vertex, k, q, x, beta):  # pragma: no c
             acc += vertex[v] * e * e
         per[f] = acc
     return res, per
+
+
+def turned_means(offsets, points, k):
+    """Every curve's mean of ``(x + i y) e^{-i k z}`` (:func:`_turned_means`)."""
+    with _LAUNCH:
+        return _turned_means(offsets, points, float(k))
+
+
+@njit(cache=True, parallel=True)
+def _turned_means(offsets, points, k):  # pragma: no cover - compiled
+    """Every curve's mean position in the frame turning with wavenumber ``k`` (complex x + i y)."""
+    n = len(offsets) - 1
+    out = np.zeros(n, np.complex128)
+    for f in prange(n):
+        acc = 0j
+        for v in range(offsets[f], offsets[f + 1]):
+            acc += complex(points[v, 0], points[v, 1]) * _cis(-k * points[v, 2])
+        out[f] = acc / max(offsets[f + 1] - offsets[f], 1)
+    return out

@@ -27,6 +27,7 @@ from scipy.signal import czt
 
 from core.curves import Curves
 from core.errors import FitError
+from core.fit import kernels
 
 __all__ = ["PlyHelix", "fit_ply_helix", "estimate_ply_count", "estimate_ply_centers",
            "assign_plies", "turning_frame"]
@@ -146,9 +147,9 @@ def _curve_score(points: np.ndarray, seg: np.ndarray, n_curves: int, K: int, k: 
     means collapse towards the axis. The K-th harmonic of the means, weighted
     by vertex count, therefore peaks sharply at the true (K, k).
     """
-    w = (points[:, 0] + 1j * points[:, 1]) * np.exp(-1j * k * points[:, 2])
-    n = np.bincount(seg, minlength=n_curves).astype(np.float64)
-    m = (np.bincount(seg, w.real, n_curves) + 1j * np.bincount(seg, w.imag, n_curves)) / np.maximum(n, 1)
+    offsets = np.searchsorted(seg, np.arange(n_curves + 1))
+    n = np.diff(offsets).astype(np.float64)
+    m = kernels.turned_means(offsets, np.ascontiguousarray(points, np.float64), k)
     h = np.sum(n * np.abs(m) * np.exp(1j * K * np.angle(m)))
     return float(np.abs(h) / (n.sum() * scale)), float(np.angle(h) / K)
 
