@@ -42,10 +42,22 @@ CASES = [
     (19, "fibers"),   # K 3, 66, 0.5 cm; 0.17 cm, log-normal
     (23, "fibers"),   # K 3, 49, 0.5 cm, overlap (1.24) and loops on 64 % of the fibers; 0.29 cm
     (23, "tracked"),
+    (1, "fibers"),    # K 5, 51, 0.5 cm; 0.23 cm, log-normal
+    (7, "fibers"),    # K 5, 124, 0.5 cm, loops on 68 % of the fibers; 0.15 cm, exponential
 ]
 
-# (seed, mode, criterion) the fit misses on CASES, with its cause; none today
-KNOWN_GAPS: set[tuple[int, str, str]] = set()
+# (seed, mode, criterion) the fit misses on CASES, with the measured value and its cause
+KNOWN_GAPS = {
+    # hair tip 0.0527 vs 0.0629 (-16 %); cause not measured yet (seeds 6 and 8 of the family
+    # bench, 3 cm with pieces of 0.13-0.15 cm, miss it too, by 21 %)
+    (1, "fibers", "hair_tip"),
+    # e_X +15 %, e_Y +15 %, rho_loop -39 %: loops lifted on 68 % of 620 fibers widen the
+    # cross-section the provisional ellipse comes from, and on 0.5 cm in pieces of 0.15 cm most
+    # pieces are shorter than the hump a loop lifts, so the loop model cannot take them out
+    (7, "fibers", "ellipse_x"),
+    (7, "fibers", "ellipse_y"),
+    (7, "fibers", "loop_density"),
+}
 
 
 @pytest.mark.parametrize(("seed", "mode"), CASES)
