@@ -64,16 +64,18 @@ class BlobStore:
         Returns ``(key, size, sha256 hex)``. Raises :class:`BlobTooLarge` (and keeps
         nothing) once more than ``max_bytes`` arrived; memory stays at one chunk.
         """
-        staged = self.stage(stream, max_bytes)
+        key = key or self.new_key()
+        staged = self.stage(stream, max_bytes, name=key)
         return self.commit(staged, key), staged.size, staged.sha256
 
-    def stage(self, stream: BinaryIO | Iterable[bytes], max_bytes: int | None = None) -> Staged:
-        """Copy ``stream`` into the staging folder, to be checked before :meth:`commit`
-        (or :meth:`discard`). Raises :class:`BlobTooLarge` (keeping nothing) once more than
-        ``max_bytes`` arrived; memory stays at one chunk."""
+    def stage(self, stream: BinaryIO | Iterable[bytes], max_bytes: int | None = None,
+              name: str | None = None) -> Staged:
+        """Copy ``stream`` into the staging folder (as ``name``, default a fresh one), to be
+        checked before :meth:`commit` (or :meth:`discard`). Raises :class:`BlobTooLarge`
+        (keeping nothing) once more than ``max_bytes`` arrived; memory stays at one chunk."""
         folder = self.root / STAGING
         folder.mkdir(parents=True, exist_ok=True)
-        tmp = folder / uuid.uuid4().hex
+        tmp = folder / (name or self.new_key())
         digest = hashlib.sha256()
         size = 0
         chunks = iter(lambda: stream.read(_CHUNK), b"") if hasattr(stream, "read") else iter(stream)
@@ -132,8 +134,10 @@ class BlobStore:
         return uuid.uuid4().hex
 
     def delete(self, key: str) -> None:
-        """Remove blob ``key`` (nothing when there is none)."""
+        """Remove blob ``key``, and what is left of a write of it under that key that was cut
+        short (:meth:`put` stages it under its key)."""
         self.path(key).unlink(missing_ok=True)
+        (self.root / STAGING / key).unlink(missing_ok=True)
 
 
 def _older(path: Path, cutoff: float) -> bool:

@@ -117,7 +117,7 @@ def _continued(pieces: list, balanced: float, reach: float = 1.0, tolerance: flo
     """For each hair piece, the piece whose hair it carries on further out (-1: none).
 
     A generated hair is a straight line in ``(r, z, phi)`` from its ply centre
-    (MODEL.md, step 5), so the pieces CT breaks it into lie on one such line.
+    (docs/model.md, step 5), so the pieces CT breaks it into lie on one such line.
     ``pieces`` are ``(ply, points, r)`` ordered root to tip (x, y normalised to
     the ply ellipse, so that ``phi`` is the generator's); piece B continues
     piece A when B starts at most ``reach`` (normalised radius) beyond A's tip
@@ -174,7 +174,7 @@ def _whole_loops(fragments: list, balanced: float, reach: float = 0.04) -> list[
 
     ``fragments`` are ``(ply, outer end, peak)``, the outer end with x, y normalised to the
     ply ellipse, and a ply of its own (negative) for a fragment the sample's end cut. A loop
-    rises out of its fiber and comes back (MODEL.md, step 4); a piece that leaves the ply and
+    rises out of its fiber and comes back (docs/model.md, step 4); a piece that leaves the ply and
     ends outside it is half of one, its other half the piece that starts where it ended
     (fragments lie outside the ply, a few per ply and cm, so the nearest end within a few
     vertex spacings is the other half).

@@ -10,7 +10,7 @@ that, so the criterion allows a fit 0.02 beyond it (``tests/fit/acceptance.py``)
 Exact radii come from the generator's own draws for yarns it made
 (:func:`drawn_radii`), and from the fibers themselves for the authors' files
 (:func:`file_radii`): those follow Eq. 3 exactly (no perturbation), so each
-regular fiber, taken into its ply's frame with the true parameters (MODEL.md,
+regular fiber, taken into its ply's frame with the true parameters (docs/model.md,
 step 6 inverted), is R times the migration profile, raised only where a loop
 lifts it.
 """
@@ -35,7 +35,7 @@ def drawn_radii(truth: YarnParams, seed: int) -> np.ndarray:
 
 
 def _relative_radius(points: np.ndarray, truth: YarnParams, ply: int) -> np.ndarray:
-    """Ply-local radius / b of each vertex of a fiber of ``ply`` (MODEL.md step 6 undone)."""
+    """Ply-local radius / b of each vertex of a fiber of ``ply`` (docs/model.md step 6 undone)."""
     z = points[:, 2]
     turn = -2.0 * np.pi * z / truth.ply_pitch
     x = points[:, 0] * np.cos(turn) - points[:, 1] * np.sin(turn)

@@ -103,7 +103,7 @@ def test_a_loop_inside_a_fiber_is_one_loop_and_a_piece_outside_one_hair() -> Non
 
 
 def test_a_hair_broken_into_pieces_counts_once() -> None:
-    """Hairs are straight lines in (r, z, phi) from the ply centre (MODEL.md, step 5); CT breaks
+    """Hairs are straight lines in (r, z, phi) from the ply centre (docs/model.md, step 5); CT breaks
     them into pieces. 60 such hairs (0.07 cm long), resampled at 20 um as a fine scan would and
     degraded with pieces of 0.02 cm and 5 um jitter, must count as about 60 hairs (within 15 %:
     measured 65, where a piece too short to give a direction is left as a hair of its own), and
