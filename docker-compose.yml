@@ -2,8 +2,9 @@
 # `docker compose exec api yarnfit apikey create NAME` and use http://localhost:8000.
 # The migrate service runs `alembic upgrade head` once; api and worker start after it.
 # More workers: `docker compose up -d --scale worker=4` (or start workers on other machines
-# with the same DATABASE_URL, REDIS_URL and a shared BLOB_DIR). A worker consumes both queues,
-# yarnfit.fits and yarnfit.renders; add `-Q yarnfit.renders` for one that only renders previews.
+# with the same DATABASE_URL, REDIS_URL and a shared BLOB_DIR). A worker consumes every queue,
+# yarnfit.fits, yarnfit.renders and yarnfit.textiles; add `-Q yarnfit.renders` for one that only
+# renders previews.
 
 x-yarnfit: &yarnfit
   build: .

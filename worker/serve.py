@@ -112,7 +112,13 @@ def run(args: argparse.Namespace) -> int:
     from store.migrate import upgrade
     from store.settings import get_settings
     from worker.app import app_for
-    from worker.broker import FIT_QUEUE, RENDER_QUEUE, is_embedded_broker, prepare_embedded_broker
+    from worker.broker import (
+        FIT_QUEUE,
+        RENDER_QUEUE,
+        TEXTILE_QUEUE,
+        is_embedded_broker,
+        prepare_embedded_broker,
+    )
 
     settings = get_settings()
     if args.concurrency < 1:
@@ -134,7 +140,8 @@ def run(args: argparse.Namespace) -> int:
                        "-Q", queue, "--concurrency", str(n), "--loglevel", "warning",
                        "-n", f"yarnfit-{role}-{os.getpid()}@%h", "--without-gossip", "--without-mingle"],
                       env)
-               for role, queue, n in (("fits", FIT_QUEUE, args.concurrency), ("renders", RENDER_QUEUE, 1))]
+               for role, queue, n in (("jobs", f"{FIT_QUEUE},{TEXTILE_QUEUE}", args.concurrency),
+                                      ("renders", RENDER_QUEUE, 1))]
     children = [api, *workers]
 
     def on_term(_signum, _frame):

@@ -1,6 +1,7 @@
 """On the embedded default (``yarnfit serve`` alone) a fit does not wait behind renders:
 renders run in a worker process of their own, so a fit posted behind a queue of renders
-runs while they render (one worker for both would run one thing at a time)."""
+runs while they render (one worker for both would run one thing at a time); the other
+worker also runs textile jobs."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import sys
 from pathlib import Path
 
 import httpx
-from workerproc import ROOT, free_port, wait_for
+from workerproc import ROOT, chain_knit, free_port, wait_for
 
 YARNFIT = str(Path(sys.executable).with_name("yarnfit"))
 RENDERS = 8
@@ -63,7 +64,14 @@ def test_a_fit_runs_while_renders_render(tmp_path):
                 return "concurrent" if rendering and running else None
 
             seen = wait_for(both_at_once, 180, "the fit to run", step=0.2)
-        assert seen == "concurrent", "the fit ran only while no render was rendering"
+            assert seen == "concurrent", "the fit ran only while no render was rendering"
+
+            textile = http.post("/textiles", files={"curves": ("knit.bcc", chain_knit(2))},
+                                data={"yarn": yarn["id"], "spacing": "0.05"})
+            assert textile.status_code == 202, textile.text
+            done = wait_for(lambda: (t := http.get(f"/textiles/{textile.json()['id']}").json())["state"]
+                            in ("succeeded", "failed") and t, 180, "the textile job to finish", step=0.2)
+            assert done["state"] == "succeeded", done
     finally:
         os.killpg(serve.pid, signal.SIGTERM)
         serve.wait(60)

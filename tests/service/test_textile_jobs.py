@@ -20,9 +20,8 @@ import pytest
 from fastapi.testclient import TestClient
 from sqlalchemy import select
 from sqlalchemy.orm import Session
-from workerproc import WorkerProcess, parent_pid, service_env, wait_for
+from workerproc import WorkerProcess, chain_knit, parent_pid, service_env, wait_for
 
-from core.formats.bcc import BccEncoder
 from store.db import make_engine
 from store.migrate import upgrade
 from store.models import TextileJob, TextileUnit
@@ -34,20 +33,6 @@ YARNFIT = str(Path(sys.executable).with_name("yarnfit"))
 LEASE_S = 3
 UNIT_VERTICES = 40_000
 JOB_TIMEOUT_S = 180.0  # about a million vertices; the machine is shared
-
-
-def chain_knit(n_loops: int, radius: float = 0.3) -> bytes:
-    """A chain of interlocking closed loops (Catmull-Rom control points) as a BCC ``C0`` file (cm)."""
-    t = np.linspace(0, 2 * np.pi, 16, endpoint=False)
-    loops = []
-    for i in range(n_loops):
-        u, v = radius * np.cos(t), radius * np.sin(t)
-        centre = np.array([1.5 * radius * i, 0.0, 0.0])
-        plane = (u, v, 0 * t) if i % 2 == 0 else (u, 0 * t, v)
-        loops.append(np.column_stack(plane) + centre)
-    counts = np.full(n_loops, len(t))
-    enc = BccEncoder(counts, np.ones(n_loops, bool), curve_type="C0")
-    return enc.header() + enc.body(np.concatenate(loops)) + b"".join(enc.footer())
 
 
 @pytest.fixture(scope="module")

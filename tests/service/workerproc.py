@@ -14,9 +14,11 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 from sqlalchemy import Engine, func, select
 from sqlalchemy.orm import Session
 
+from core.formats.bcc import BccEncoder
 from store.blobs import BlobStore
 from store.models import ApiKey, FitJob, Upload, Yarn, new_id
 
@@ -172,3 +174,17 @@ def parent_pid(pid: int) -> int:
 
 def gunzip(path: Path) -> bytes:
     return gzip.decompress(path.read_bytes())
+
+
+def chain_knit(n_loops: int, radius: float = 0.3) -> bytes:
+    """A chain of interlocking closed loops (Catmull-Rom control points) as a BCC ``C0`` file (cm)."""
+    t = np.linspace(0, 2 * np.pi, 16, endpoint=False)
+    loops = []
+    for i in range(n_loops):
+        u, v = radius * np.cos(t), radius * np.sin(t)
+        centre = np.array([1.5 * radius * i, 0.0, 0.0])
+        plane = (u, v, 0 * t) if i % 2 == 0 else (u, 0 * t, v)
+        loops.append(np.column_stack(plane) + centre)
+    counts = np.full(n_loops, len(t))
+    enc = BccEncoder(counts, np.ones(n_loops, bool), curve_type="C0")
+    return enc.header() + enc.body(np.concatenate(loops)) + b"".join(enc.footer())
