@@ -136,6 +136,22 @@ def fit_progress(report):
     return progress
 
 
+def _time_limit_reason(settings: Settings) -> str:
+    return f"the fit took longer than the limit of {settings.job_time_limit_s} s"
+
+
+def _caused_by_time_limit(exc: BaseException) -> bool:
+    """True when the soft time limit is in ``exc``'s chain of causes: raised while a numba
+    kernel runs, it comes back wrapped in a ``SystemError``."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, SoftTimeLimitExceeded):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
 def run_job(job_id: str, previous_owner: str | None = None, settings: Settings | None = None) -> Outcome:
     """Claim job ``job_id``, fit it and record the result in the ledger."""
     settings = settings or get_settings()
@@ -163,8 +179,7 @@ def run_job(job_id: str, previous_owner: str | None = None, settings: Settings |
         ledger.fail(engine, job_id, owner, _one_line(exc))
         return Outcome("failed")
     except SoftTimeLimitExceeded:
-        ledger.fail(engine, job_id, owner,
-                    f"the fit took longer than the limit of {settings.job_time_limit_s} s")
+        ledger.fail(engine, job_id, owner, _time_limit_reason(settings))
         return Outcome("failed")
     except TRANSIENT_ERRORS as exc:
         reason = f"attempt {claim.attempt} of {claim.max_attempts} failed: {_one_line(exc)}"
@@ -176,6 +191,9 @@ def run_job(job_id: str, previous_owner: str | None = None, settings: Settings |
         ledger.hold_for_retry(engine, job_id, owner, delay, reason)
         return Outcome("retry", retry_in=delay, owner=owner)
     except Exception as exc:
+        if _caused_by_time_limit(exc):  # the limit struck inside compiled code, which wraps it
+            ledger.fail(engine, job_id, owner, _time_limit_reason(settings))
+            return Outcome("failed")
         log.exception("fit job %s failed", job_id)
         ledger.fail(engine, job_id, owner, f"internal error during {heartbeat.stage or 'the fit'}: "
                                            f"{type(exc).__name__}: {_one_line(exc)}")
