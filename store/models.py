@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import uuid
 from datetime import UTC, datetime
+from enum import StrEnum
 from typing import Any
 
 from sqlalchemy import (
@@ -37,17 +38,43 @@ from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
 __all__ = [
     "Base", "ApiKey", "Yarn", "FitJob", "Upload", "Preview", "TextileJob", "TextileUnit", "new_id", "utcnow",
-    "JOB_STATES", "YARN_SOURCES", "UPLOAD_ROLES", "PREVIEW_STATES", "UNIT_STATES",
+    "JobState", "PreviewState", "UnitState", "YARN_SOURCES", "UPLOAD_ROLES",
 ]
 
 #: The ``info`` of every column that holds a blob store key (the orphan sweep keeps those).
 BLOB = {"blob": True}
 
-JOB_STATES = ("queued", "running", "succeeded", "failed")
+
+
+class JobState(StrEnum):
+    """The state of a fit job or a textile job (see :mod:`store.ledger`)."""
+
+    QUEUED = "queued"
+    RUNNING = "running"
+    SUCCEEDED = "succeeded"
+    FAILED = "failed"
+
+
+class PreviewState(StrEnum):
+    """The state of a preview render: a render runs as ``rendering`` and succeeds as ``ready``."""
+
+    QUEUED = "queued"
+    RENDERING = "rendering"
+    READY = "ready"
+    FAILED = "failed"
+
+
+class UnitState(StrEnum):
+    """The state of a textile work unit: a unit succeeds as ``done``."""
+
+    QUEUED = "queued"
+    RUNNING = "running"
+    DONE = "done"
+    FAILED = "failed"
+
+
 YARN_SOURCES = ("preset", "fit", "created", "derived")
 UPLOAD_ROLES = ("fibers", "ply_centers")
-PREVIEW_STATES = ("queued", "rendering", "ready", "failed")
-UNIT_STATES = ("queued", "running", "done", "failed")
 
 
 def new_id() -> str:
@@ -122,7 +149,7 @@ class FitJob(Base):
 
     id: Mapped[str] = mapped_column(String(32), primary_key=True, default=new_id)
     owner_id: Mapped[str] = mapped_column(ForeignKey("api_keys.id", ondelete="CASCADE"))
-    state: Mapped[str] = mapped_column(String(16), index=True, default="queued")
+    state: Mapped[str] = mapped_column(String(16), index=True, default=JobState.QUEUED)
     stage: Mapped[str | None] = mapped_column(String(64), default=None)
     progress: Mapped[float] = mapped_column(Float, default=0.0)
     attempts: Mapped[int] = mapped_column(Integer, default=0)
@@ -178,7 +205,7 @@ class Preview(Base):
     )
     params: Mapped[dict[str, Any]] = mapped_column(JSON)
     options: Mapped[dict[str, Any]] = mapped_column(JSON)
-    state: Mapped[str] = mapped_column(String(16), index=True, default="queued")
+    state: Mapped[str] = mapped_column(String(16), index=True, default=PreviewState.QUEUED)
     blob_key: Mapped[str | None] = mapped_column(String(128), info=BLOB, default=None)
     size: Mapped[int | None] = mapped_column(Integer, default=None)
     width: Mapped[int] = mapped_column(Integer)
@@ -210,7 +237,7 @@ class TextileJob(Base):
 
     id: Mapped[str] = mapped_column(String(32), primary_key=True, default=new_id)
     owner_id: Mapped[str] = mapped_column(ForeignKey("api_keys.id", ondelete="CASCADE"), index=True)
-    state: Mapped[str] = mapped_column(String(16), index=True, default="queued")
+    state: Mapped[str] = mapped_column(String(16), index=True, default=JobState.QUEUED)
     format: Mapped[str] = mapped_column(String(16))
     options: Mapped[dict[str, Any]] = mapped_column(JSON)
     upload_name: Mapped[str] = mapped_column(String(255))
@@ -259,7 +286,7 @@ class TextileUnit(Base):
     spec: Mapped[dict[str, Any]] = mapped_column(JSON)
     start: Mapped[int] = mapped_column(BigInteger)
     stop: Mapped[int] = mapped_column(BigInteger)
-    state: Mapped[str] = mapped_column(String(16), index=True, default="queued")
+    state: Mapped[str] = mapped_column(String(16), index=True, default=UnitState.QUEUED)
     attempts: Mapped[int] = mapped_column(Integer, default=0)
     lease_owner: Mapped[str | None] = mapped_column(String(200), default=None)
     lease_expires_at: Mapped[datetime | None] = mapped_column(default=None)

@@ -12,6 +12,7 @@ from sqlalchemy.orm import Session
 
 from core.presets import PRESET_NAMES, load_preset
 from store.models import Yarn
+from store.yarns import add_yarn
 
 __all__ = ["seed_presets", "preset_id", "preset_material"]
 
@@ -33,11 +34,8 @@ def seed_presets(session: Session) -> int:
     for name in PRESET_NAMES:
         if preset_id(name) in existing:
             continue
-        session.add(Yarn(
-            id=preset_id(name), name=name, material=preset_material(name),
-            notes="Fitted by Zhao, Luan and Bala (SIGGRAPH 2016), Table 2.",
-            source="preset", params=load_preset(name).model_dump(),
-        ))
+        add_yarn(session, yarn_id=preset_id(name), name=name, material=preset_material(name),
+                 notes="Fitted by Zhao, Luan and Bala (SIGGRAPH 2016), Table 2.",
+                 source="preset", params=load_preset(name).model_dump(), owner_id=None)
         added += 1
-    session.flush()
     return added

@@ -33,11 +33,13 @@ CENTERS_APART_CM = 1e-5
 
 
 class UploadRefused(FormatError):
-    """An upload no fit can use; ``status`` is 413 for a size limit, else 422."""
+    """An upload no fit can use; ``status`` is 413 for a size limit, else 422; ``field``
+    names the form field of the upload, when known."""
 
-    def __init__(self, message: str, status: int = 422):
+    def __init__(self, message: str, status: int = 422, field: str | None = None):
         super().__init__(message)
         self.status = status
+        self.field = field
 
 
 @dataclass(frozen=True)

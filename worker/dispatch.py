@@ -5,30 +5,24 @@
   back jobs whose worker died (lease expired) and queued jobs whose message
   the broker lost (Redis restarted without persistence).
 
-The rows they change are the ledger's (:mod:`worker.ledger`).
+The rows they change are the ledger's (:data:`store.ledger.FIT_JOBS`).
 """
 
 from __future__ import annotations
 
 import logging
 import threading
-from dataclasses import dataclass
-from datetime import datetime, timedelta
+from datetime import datetime
 
-from sqlalchemy import Engine, select, update
-from sqlalchemy.orm import Session
+from sqlalchemy import Engine
 
-from store.models import FitJob, utcnow
+from store.ledger import FIT_JOBS, SweepResult
 from worker.broker import FIT_QUEUE, FIT_TASK
 from worker.ledger import give_up_if_exhausted
 
 __all__ = ["Sweeper", "SweepResult", "enqueue", "sweep", "queue_size"]
 
 log = logging.getLogger(__name__)
-
-#: A queued job is put back on the queue regardless of the queue's length
-#: once it has waited this long since it was last enqueued.
-_STALE_QUEUED_S = 600.0
 
 
 def _default_app(settings=None):
@@ -54,12 +48,7 @@ def enqueue(job_id: str, *, settings=None, app=None, engine: Engine | None = Non
 
         engine = get_engine((settings or get_settings()).database_url)
     app = app or _default_app(settings)
-    with Session(engine) as session:
-        session.execute(
-            update(FitJob).where(FitJob.id == job_id, FitJob.state == "queued")
-            .values(updated_at=utcnow()).execution_options(synchronize_session=False)
-        )
-        session.commit()
+    FIT_JOBS.mark_sent(engine, job_id)
     try:
         app.send_task(FIT_TASK, args=[job_id], countdown=countdown, connection=connection,
                       retry=True, retry_policy={"max_retries": 2, "interval_start": 0.2,
@@ -88,81 +77,21 @@ def queue_size(app=None, connection=None, queue: str | None = None) -> int:
         return count(conn)
 
 
-@dataclass
-class SweepResult:
-    """What one :func:`sweep` did, by job id."""
-
-    expired: list[str]
-    lost: list[str]
-    given_up: list[str]
-
-
 def sweep(engine: Engine, app=None, grace_s: float = 15.0, now: datetime | None = None) -> SweepResult:
-    """Put back jobs whose worker died and jobs whose queue message was lost.
+    """Put back jobs whose worker died and jobs whose queue message was lost
+    (:meth:`store.ledger.Ledger.sweep`); returns what it did, by job id.
 
     * ``running`` with an expired lease: back to ``queued`` and enqueued again
       (or failed when it used all its attempts).
     * ``queued`` and last enqueued more than ``grace_s`` ago while the queue is
-      empty (every message a worker holds belongs to a running job, so an empty
-      queue and an unclaimed job mean its message is gone), or more than
-      10 minutes ago whatever the queue holds: enqueued again.
-
-    Several workers sweep at once safely: each change is a conditional UPDATE
-    and only the worker whose UPDATE matched publishes. A duplicate message
-    would be harmless anyway (:func:`claim` refuses a taken or finished job).
+      empty, or more than 10 minutes ago whatever the queue holds: enqueued again.
     """
     app = app or _default_app()
-    now = now or utcnow()
-    result = SweepResult([], [], [])
-    with Session(engine) as session:
-        expired = session.execute(
-            select(FitJob.id, FitJob.attempts, FitJob.max_attempts)
-            .where(FitJob.state == "running", FitJob.lease_expires_at < now)
-        ).all()
-    for job_id, attempts, max_attempts in expired:
-        if attempts >= max_attempts:
-            if give_up_if_exhausted(engine, job_id, now=now):
-                result.given_up.append(job_id)
-            continue
-        with Session(engine) as session:
-            moved = session.execute(
-                update(FitJob)
-                .where(FitJob.id == job_id, FitJob.state == "running", FitJob.lease_expires_at < now)
-                .values(state="queued", lease_owner=None, lease_expires_at=None,
-                        stage="requeued: worker lost", updated_at=now)
-                .execution_options(synchronize_session=False)
-            ).rowcount
-            session.commit()
-        if moved:
-            log.warning("fit job %s: lease expired (worker lost), queued again", job_id)
-            if enqueue(job_id, app=app, engine=engine):
-                result.expired.append(job_id)
-
-    with Session(engine) as session:
-        waiting = session.execute(
-            select(FitJob.id, FitJob.updated_at)
-            .where(FitJob.state == "queued", FitJob.updated_at < now - timedelta(seconds=grace_s))
-        ).all()
-    if not waiting:
-        return result
-    empty = queue_size(app) == 0
-    stale = now - timedelta(seconds=_STALE_QUEUED_S)
-    for job_id, updated_at in waiting:
-        if not (empty or updated_at < stale):
-            continue
-        with Session(engine) as session:
-            touched = session.execute(
-                update(FitJob)
-                .where(FitJob.id == job_id, FitJob.state == "queued", FitJob.updated_at == updated_at)
-                .values(updated_at=now)
-                .execution_options(synchronize_session=False)
-            ).rowcount
-            session.commit()
-        if touched:
-            log.warning("fit job %s: queued but not on the queue, enqueued again", job_id)
-            if enqueue(job_id, app=app, engine=engine):
-                result.lost.append(job_id)
-    return result
+    return FIT_JOBS.sweep(
+        engine, send=lambda job_id: enqueue(job_id, app=app, engine=engine),
+        queue_empty=lambda: queue_size(app) == 0,
+        give_up=lambda job_id, _attempts: give_up_if_exhausted(engine, job_id, now=now),
+        grace_s=grace_s, now=now, stage="requeued: worker lost")
 
 
 class Sweeper:

@@ -1,12 +1,11 @@
-"""The ``fit_jobs`` row as the ledger of a fit.
+"""The ``fit_jobs`` row as the ledger of a fit (:data:`store.ledger.FIT_JOBS`).
 
 The broker only carries job ids and may lose or repeat them; correctness
-rests on the row:
+rests on the row (the protocol is :mod:`store.ledger`'s):
 
-* :func:`claim` takes a job with a lease in one conditional ``UPDATE``
-  (``state='queued'``, or ``'running'`` with an expired lease), so of two
-  workers holding the same message exactly one wins, on SQLite (one writer
-  at a time) and PostgreSQL (the row lock re-checks the condition) alike.
+* :func:`claim` takes a job with a lease (queued, running with an expired
+  lease, or running under the lease of the task retrying it), so of two
+  workers holding the same message exactly one wins.
 * :class:`Heartbeat` renews the lease while the fit runs and records its
   stage and progress; a worker that lost its lease learns it here.
 * :func:`complete` creates the yarn and marks the job succeeded in one
@@ -15,36 +14,30 @@ rests on the row:
 * :func:`worker.dispatch.sweep` (run periodically by every worker) puts
   back jobs whose worker died (lease expired) and queued jobs whose message
   the broker lost (Redis restarted without persistence).
-
-Times are the workers' and the API's clocks (UTC); machines sharing a
-database must keep them in sync (NTP), well within a lease.
 """
 
 from __future__ import annotations
 
-import logging
 import os
 import socket
-import threading
-import time
 import uuid
 from dataclasses import dataclass
-from datetime import datetime, timedelta
+from datetime import datetime
 from typing import Any
 
-from sqlalchemy import Engine, and_, false, func, literal, or_, select, update
+from sqlalchemy import Engine, func, select
 from sqlalchemy.orm import Session
 
-from store.models import FitJob, UtcDateTime, Yarn, new_id, utcnow
+from store import ledger as store_ledger
+from store.ledger import FIT_JOBS, at
+from store.models import FitJob, utcnow
+from store.yarns import add_yarn
 
 __all__ = [
     "Claim", "Heartbeat", "LeaseLost",
     "new_lease_owner", "claim", "renew", "complete", "fail", "hold_for_retry",
     "give_up_if_exhausted",
 ]
-
-log = logging.getLogger(__name__)
-
 
 class LeaseLost(Exception):
     """This worker no longer holds the job's lease (another one took it over)."""
@@ -65,11 +58,6 @@ def new_lease_owner() -> str:
     return f"{socket.gethostname()}:{os.getpid()}:{uuid.uuid4().hex[:12]}"
 
 
-def _at(value: datetime):
-    """``value`` as a bound timestamp of the models' UTC type (for SQL functions)."""
-    return literal(value, UtcDateTime())
-
-
 def claim(engine: Engine, job_id: str, owner: str, lease_seconds: float,
           previous_owner: str | None = None, now: datetime | None = None) -> Claim | None:
     """Take job ``job_id`` for ``owner`` with a lease of ``lease_seconds``.
@@ -81,23 +69,10 @@ def claim(engine: Engine, job_id: str, owner: str, lease_seconds: float,
     worker, out of attempts, or unknown.
     """
     now = now or utcnow()
-    takeable = or_(
-        FitJob.state == "queued",
-        and_(FitJob.state == "running",
-             or_(FitJob.lease_expires_at < now,
-                 FitJob.lease_owner == previous_owner if previous_owner else false())),
-    )
     with Session(engine) as session:
-        result = session.execute(
-            update(FitJob)
-            .where(FitJob.id == job_id, FitJob.attempts < FitJob.max_attempts, takeable)
-            .values(state="running", lease_owner=owner,
-                    lease_expires_at=now + timedelta(seconds=lease_seconds),
-                    attempts=FitJob.attempts + 1, stage="claimed", progress=0.0,
-                    started_at=func.coalesce(FitJob.started_at, _at(now)))
-            .execution_options(synchronize_session=False)
-        )
-        if result.rowcount != 1:
+        if not FIT_JOBS.claim(session, job_id, owner, lease_seconds, now=now, previous_owner=previous_owner,
+                              stage="claimed", progress=0.0,
+                              started_at=func.coalesce(FitJob.started_at, at(now))):
             session.rollback()
             return None
         attempt, max_attempts = session.execute(
@@ -107,23 +82,19 @@ def claim(engine: Engine, job_id: str, owner: str, lease_seconds: float,
     return Claim(job_id, owner, attempt, max_attempts)
 
 
+def _progress_values(stage: str | None, progress: float | None) -> dict[str, Any]:
+    values: dict[str, Any] = {}
+    if stage is not None:
+        values["stage"] = str(stage)[:64]
+    if progress is not None:
+        values["progress"] = float(min(max(progress, 0.0), 1.0))
+    return values
+
+
 def renew(engine: Engine, job_id: str, owner: str, lease_seconds: float,
           stage: str | None = None, progress: float | None = None) -> bool:
     """Extend ``owner``'s lease (and record stage/progress); False when the lease is lost."""
-    values: dict[str, Any] = {"lease_expires_at": utcnow() + timedelta(seconds=lease_seconds)}
-    if stage is not None:
-        values["stage"] = stage[:64]
-    if progress is not None:
-        values["progress"] = float(min(max(progress, 0.0), 1.0))
-    with Session(engine) as session:
-        result = session.execute(
-            update(FitJob)
-            .where(FitJob.id == job_id, FitJob.state == "running", FitJob.lease_owner == owner)
-            .values(**values)
-            .execution_options(synchronize_session=False)
-        )
-        session.commit()
-    return result.rowcount == 1
+    return FIT_JOBS.heartbeat(engine, job_id, owner, lease_seconds, **_progress_values(stage, progress))
 
 
 def complete(engine: Engine, job_id: str, owner: str, params: dict[str, Any],
@@ -136,63 +107,33 @@ def complete(engine: Engine, job_id: str, owner: str, params: dict[str, Any],
     """
     now = utcnow()
     with Session(engine) as session:
-        done = session.execute(
-            update(FitJob)
-            .where(FitJob.id == job_id, FitJob.state == "running", FitJob.lease_owner == owner)
-            .values(state="succeeded", stage="done", progress=1.0, finished_at=now,
-                    lease_expires_at=None, report=report, timings=timings, reason=None)
-            .execution_options(synchronize_session=False)
-        )
-        if done.rowcount != 1:
+        if not FIT_JOBS.complete(session, job_id, owner, stage="done", progress=1.0, finished_at=now,
+                                 report=report, timings=timings, reason=None):
             session.rollback()
             return None
-        owner_id, options = session.execute(
-            select(FitJob.owner_id, FitJob.options).where(FitJob.id == job_id)
-        ).one()
-        options = options or {}
-        yarn = Yarn(id=new_id(), name=str(options.get("name") or f"fit {job_id[:8]}"),
-                    material=options.get("material"), notes=str(options.get("notes") or ""),
-                    owner_id=owner_id, source="fit", params=params, fit_job_id=job_id,
-                    created_at=now)
-        session.add(yarn)
-        session.flush()
-        session.execute(
-            update(FitJob).where(FitJob.id == job_id).values(yarn_id=yarn.id)
-            .execution_options(synchronize_session=False)
-        )
+        job = session.get(FitJob, job_id)
+        options = job.options or {}
+        yarn = add_yarn(session, name=str(options.get("name") or f"fit {job_id[:8]}"),
+                        material=options.get("material"), notes=str(options.get("notes") or ""),
+                        owner_id=job.owner_id, source="fit", params=params, fit_job_id=job_id,
+                        created_at=now)
+        job.yarn_id = yarn.id
         session.commit()
         return yarn.id
 
 
 def fail(engine: Engine, job_id: str, owner: str, reason: str) -> bool:
     """Mark ``owner``'s job failed with a readable ``reason``; False when the lease is lost."""
-    with Session(engine) as session:
-        result = session.execute(
-            update(FitJob)
-            .where(FitJob.id == job_id, FitJob.state == "running", FitJob.lease_owner == owner)
-            .values(state="failed", reason=reason, finished_at=utcnow(), lease_expires_at=None)
-            .execution_options(synchronize_session=False)
-        )
-        session.commit()
-    return result.rowcount == 1
+    return FIT_JOBS.fail(engine, job_id, owner, reason=reason, finished_at=utcnow())
 
 
 def hold_for_retry(engine: Engine, job_id: str, owner: str, delay_s: float, reason: str) -> bool:
     """Keep ``owner``'s lease through a retry ``delay_s`` away and note why.
 
     The retried task claims the job back as ``previous_owner``; should that
-    message be lost, the lease expires and :func:`sweep` puts the job back.
+    message be lost, the lease expires and the sweep puts the job back.
     """
-    with Session(engine) as session:
-        result = session.execute(
-            update(FitJob)
-            .where(FitJob.id == job_id, FitJob.state == "running", FitJob.lease_owner == owner)
-            .values(stage="waiting to retry", reason=reason,
-                    lease_expires_at=utcnow() + timedelta(seconds=delay_s + 30))
-            .execution_options(synchronize_session=False)
-        )
-        session.commit()
-    return result.rowcount == 1
+    return FIT_JOBS.heartbeat(engine, job_id, owner, delay_s + 30, stage="waiting to retry", reason=reason)
 
 
 def give_up_if_exhausted(engine: Engine, job_id: str, now: datetime | None = None) -> bool:
@@ -200,10 +141,8 @@ def give_up_if_exhausted(engine: Engine, job_id: str, now: datetime | None = Non
     now = now or utcnow()
     with Session(engine) as session:
         row = session.execute(
-            select(FitJob.attempts, FitJob.stage, FitJob.reason).where(
-                FitJob.id == job_id, FitJob.attempts >= FitJob.max_attempts,
-                or_(FitJob.state == "queued",
-                    and_(FitJob.state == "running", FitJob.lease_expires_at < now)))
+            select(FitJob.attempts, FitJob.stage, FitJob.reason)
+            .where(FitJob.id == job_id, FIT_JOBS.exhausted(now))
         ).first()
         if row is None:
             return False
@@ -212,78 +151,32 @@ def give_up_if_exhausted(engine: Engine, job_id: str, now: datetime | None = Non
                   f"(last stage: {stage or 'none'})")
         if last:
             reason += f"; last error: {last}"
-        result = session.execute(
-            update(FitJob)
-            .where(FitJob.id == job_id, FitJob.attempts >= FitJob.max_attempts,
-                   or_(FitJob.state == "queued",
-                       and_(FitJob.state == "running", FitJob.lease_expires_at < now)))
-            .values(state="failed", reason=reason, finished_at=now, lease_expires_at=None)
-            .execution_options(synchronize_session=False)
-        )
+        done = FIT_JOBS.give_up(session, job_id, now, reason=reason, finished_at=now)
         session.commit()
-    return result.rowcount == 1
+    return done
 
 
-class Heartbeat:
-    """Renews a claim's lease and records the fit's stage and progress.
+class Heartbeat(store_ledger.Heartbeat):
+    """Renews a claim's lease and records the fit's stage and progress
+    (:class:`store.ledger.Heartbeat`).
 
-    A daemon thread writes at most once per ``tick`` seconds (when the stage or
-    progress changed) and at least every quarter of the lease, so a renewal may
-    be late by three quarters of the lease before the lease runs out. :meth:`report` is
-    the fit's progress callback; it raises :class:`LeaseLost` once another
-    worker has taken the job over, which ends the fit early.
+    :meth:`report` is the fit's progress callback; it raises :class:`LeaseLost`
+    once another worker has taken the job over, which ends the fit early.
     """
 
     def __init__(self, engine: Engine, claim: Claim, lease_seconds: float, tick: float = 1.0):
-        self.engine = engine
+        super().__init__(engine, FIT_JOBS, claim.job_id, claim.owner, lease_seconds, tick)
         self.claim = claim
-        self.lease_seconds = lease_seconds
-        self.tick = min(tick, lease_seconds / 8)
-        self.lost = threading.Event()
-        self._stop = threading.Event()
-        self._lock = threading.Lock()
-        self._state: tuple[str | None, float | None] = (None, None)
-        self._dirty = False
-        self._thread = threading.Thread(target=self._run, name=f"lease-{claim.job_id[:8]}", daemon=True)
+        self._stage: str | None = None
 
     def report(self, stage: str, progress: float | None = None) -> None:
         """Record ``stage`` and ``progress`` (0..1); raise :class:`LeaseLost` if the lease is gone."""
         if self.lost.is_set():
             raise LeaseLost(self.claim.job_id)
-        with self._lock:
-            self._state = (str(stage), None if progress is None else float(progress))
-            self._dirty = True
+        self._stage = str(stage)
+        self.update(**_progress_values(stage, progress))
 
     @property
     def stage(self) -> str | None:
         """The stage last reported."""
-        with self._lock:
-            return self._state[0]
-
-    def _run(self) -> None:
-        last_renewal = time.monotonic()
-        while not self._stop.wait(self.tick):
-            with self._lock:
-                dirty, (stage, progress) = self._dirty, self._state
-                self._dirty = False
-            if not dirty and time.monotonic() - last_renewal < self.lease_seconds / 4:
-                continue
-            try:
-                held = renew(self.engine, self.claim.job_id, self.claim.owner, self.lease_seconds,
-                             stage, progress)
-            except Exception as exc:  # a database hiccup: the lease still has time left
-                log.warning("fit job %s: could not renew the lease: %s", self.claim.job_id, exc)
-                continue
-            last_renewal = time.monotonic()
-            if not held:
-                log.warning("fit job %s: lease lost to another worker", self.claim.job_id)
-                self.lost.set()
-                return
-
-    def __enter__(self) -> Heartbeat:
-        self._thread.start()
-        return self
-
-    def __exit__(self, *_exc) -> None:
-        self._stop.set()
-        self._thread.join()
+        return self._stage

@@ -1,12 +1,12 @@
 """The preview render task: one cache key in, one PNG in the blob store (or a recorded failure) out.
 
-The ``previews`` row (:class:`store.models.Preview`) is the ledger of a render,
-as ``fit_jobs`` is for a fit; the message carries the cache key only and may be
-lost or repeated:
+The ``previews`` row (:class:`store.models.Preview`) is the ledger of a render
+(:data:`store.ledger.PREVIEWS`), as ``fit_jobs`` is for a fit; the message
+carries the cache key only and may be lost or repeated:
 
-* :func:`claim` moves the row to ``rendering`` with a lease in one conditional
-  ``UPDATE`` (``state='queued'``, or ``'rendering'`` whose lease expired), so of
-  two workers holding the same key exactly one renders;
+* :func:`claim` moves the row to ``rendering`` with a lease (``queued``, or
+  ``rendering`` whose lease expired), so of two workers holding the same key
+  exactly one renders;
 * while :func:`core.render.render_preview` runs, a thread renews the lease;
 * the PNG goes to the blob store and the row becomes ``ready`` in an ``UPDATE``
   guarded by the lease owner (a worker that lost its lease deletes its blob);
@@ -17,25 +17,24 @@ lost or repeated:
 
 Lost messages need no sweep: when a client asks again, the API re-enqueues a
 row that stayed ``queued`` too long or whose ``rendering`` lease expired (see
-:mod:`api.routes.previews`).
+:mod:`store.previews`).
 """
 
 from __future__ import annotations
 
 import logging
-import threading
 import time
-from datetime import timedelta
 
 from billiard.exceptions import SoftTimeLimitExceeded
 from pydantic import ValidationError
-from sqlalchemy import Engine, and_, or_, select, update
+from sqlalchemy import Engine, select
 from sqlalchemy.orm import Session
 
 from core.errors import YarnfitError
 from store.blobs import BlobStore
 from store.db import get_engine
-from store.models import Preview, utcnow
+from store.ledger import PREVIEWS, Heartbeat
+from store.models import Preview
 from store.settings import Settings, get_settings
 from worker.app import app
 from worker.broker import RENDER_QUEUE, RENDER_TASK
@@ -52,63 +51,7 @@ RENDER_TIME_LIMIT_S = 600
 def claim(engine: Engine, cache_key: str, owner: str, lease_seconds: float) -> bool:
     """Take the render of ``cache_key`` for ``owner``; False when it is not available
     (already rendered, failed, or rendering under a live lease)."""
-    now = utcnow()
-    with Session(engine) as session:
-        done = session.execute(
-            update(Preview)
-            .where(Preview.cache_key == cache_key,
-                   or_(Preview.state == "queued",
-                       and_(Preview.state == "rendering", Preview.lease_expires_at < now)))
-            .values(state="rendering", lease_owner=owner, attempts=Preview.attempts + 1, updated_at=now,
-                    lease_expires_at=now + timedelta(seconds=lease_seconds))
-            .execution_options(synchronize_session=False)
-        )
-        session.commit()
-    return done.rowcount == 1
-
-
-def _finish(engine: Engine, cache_key: str, owner: str, **values) -> bool:
-    """Record the end of the render held by ``owner``; False when it lost the lease."""
-    with Session(engine) as session:
-        done = session.execute(
-            update(Preview)
-            .where(Preview.cache_key == cache_key, Preview.state == "rendering", Preview.lease_owner == owner)
-            .values(lease_owner=None, lease_expires_at=None, updated_at=utcnow(), **values)
-            .execution_options(synchronize_session=False)
-        )
-        session.commit()
-    return done.rowcount == 1
-
-
-class _LeaseKeeper(threading.Thread):
-    """Renews the lease every third of it while the render runs."""
-
-    def __init__(self, engine: Engine, cache_key: str, owner: str, lease_seconds: float):
-        super().__init__(daemon=True, name=f"lease-{cache_key[:8]}")
-        self.engine, self.cache_key, self.owner, self.lease_seconds = engine, cache_key, owner, lease_seconds
-        self.stopped = threading.Event()
-
-    def run(self) -> None:
-        while not self.stopped.wait(self.lease_seconds / 3):
-            try:
-                with Session(self.engine) as session:
-                    session.execute(
-                        update(Preview)
-                        .where(Preview.cache_key == self.cache_key, Preview.lease_owner == self.owner)
-                        .values(lease_expires_at=utcnow() + timedelta(seconds=self.lease_seconds))
-                        .execution_options(synchronize_session=False)
-                    )
-                    session.commit()
-            except Exception as exc:  # a missed renewal only risks a second render
-                log.warning("preview %s: lease renewal failed: %s", self.cache_key, exc)
-
-    def __enter__(self) -> _LeaseKeeper:
-        self.start()
-        return self
-
-    def __exit__(self, *_exc) -> None:
-        self.stopped.set()
-        self.join(5)
+    return PREVIEWS.claim(engine, cache_key, owner, lease_seconds)
 
 
 def _one_line(exc: BaseException) -> str:
@@ -134,25 +77,25 @@ def run_render(cache_key: str, settings: Settings | None = None) -> str:
     blobs = BlobStore(settings.blob_dir)
     started = time.monotonic()
     try:
-        with _LeaseKeeper(engine, cache_key, owner, settings.lease_seconds):
+        with Heartbeat(engine, PREVIEWS, cache_key, owner, settings.lease_seconds):
             png = render_preview(YarnParams.model_validate(params), **options)
         blob_key, size, _sha = blobs.put([png])
     except (YarnfitError, ValidationError) as exc:
-        _finish(engine, cache_key, owner, state="failed", error=_one_line(exc), retryable=False)
+        PREVIEWS.fail(engine, cache_key, owner, lease_owner=None, error=_one_line(exc), retryable=False)
         log.info("preview %s failed: %s", cache_key, exc)
         return "failed"
     except SoftTimeLimitExceeded:
-        _finish(engine, cache_key, owner, state="failed", retryable=True,
-                error=f"the render took longer than the limit of {RENDER_TIME_LIMIT_S} s")
+        PREVIEWS.fail(engine, cache_key, owner, lease_owner=None, retryable=True,
+                      error=f"the render took longer than the limit of {RENDER_TIME_LIMIT_S} s")
         return "failed"
     except Exception as exc:
         log.exception("preview %s: render failed", cache_key)
-        _finish(engine, cache_key, owner, state="failed", retryable=True,
-                error=f"internal error while rendering: {type(exc).__name__}: {_one_line(exc)}")
+        PREVIEWS.fail(engine, cache_key, owner, lease_owner=None, retryable=True,
+                      error=f"internal error while rendering: {type(exc).__name__}: {_one_line(exc)}")
         return "failed"
     seconds = time.monotonic() - started
-    if not _finish(engine, cache_key, owner, state="ready", blob_key=blob_key, size=size, error=None,
-                   retryable=False, render_seconds=seconds):
+    if not PREVIEWS.complete(engine, cache_key, owner, lease_owner=None, blob_key=blob_key, size=size,
+                             error=None, retryable=False, render_seconds=seconds):
         blobs.delete(blob_key)
         return "skipped"
     log.info("rendered preview %s (%d bytes, %.2f s)", cache_key, size, seconds)

@@ -17,14 +17,11 @@ wait; a cached picture is always answered.
 
 from __future__ import annotations
 
-from datetime import timedelta
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, Header, Query, Request, Response
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel
-from sqlalchemy import and_, func, select, update
-from sqlalchemy.exc import IntegrityError
 
 from api.deps import BlobsDep, OptionalKey, SessionDep
 from api.errors import ERROR_RESPONSES, ApiError
@@ -32,18 +29,16 @@ from api.ratelimit import RateLimiter
 from api.schemas import stored_params
 from core.errors import ParameterError
 from core.render import preview_cache_key
-from store.models import Preview, Yarn, utcnow
+from store.models import PreviewState, Yarn
+from store.previews import RenderFailed, request_preview, waiting_renders
 
 __all__ = ["router", "PreviewPending"]
 
 router = APIRouter(tags=["previews"], responses=ERROR_RESPONSES)
 
 #: Seconds a client is asked to wait before asking again.
-RETRY_AFTER_S = {"queued": 2, "rendering": 1}
+RETRY_AFTER_S = {PreviewState.QUEUED: 2, PreviewState.RENDERING: 1}
 CACHE_CONTROL = "public, max-age=86400"
-#: A row still ``queued`` this long after it was last enqueued has lost its message
-#: (the broker restarted, say) and is enqueued again.
-REENQUEUE_AFTER_S = 30.0
 
 
 class PreviewPending(BaseModel):
@@ -64,28 +59,6 @@ def _pending(state: str) -> JSONResponse:
     wait = RETRY_AFTER_S[state]
     return JSONResponse({"state": state, "retry_after": wait}, status_code=202,
                         headers={"Retry-After": str(wait), "Cache-Control": "no-store"})
-
-
-def _requeue(session, cache_key: str, condition) -> bool:
-    """Move the row back to ``queued`` when ``condition`` holds; True for the one request that did."""
-    done = session.execute(
-        update(Preview).where(Preview.cache_key == cache_key, condition)
-        .values(state="queued", lease_owner=None, lease_expires_at=None, updated_at=utcnow())
-        .execution_options(synchronize_session=False)
-    )
-    session.commit()
-    return done.rowcount == 1
-
-
-def _create(session, row: Preview) -> bool:
-    """Insert the queued row; False when a concurrent request inserted it first."""
-    session.add(row)
-    try:
-        session.commit()
-    except IntegrityError:
-        session.rollback()
-        return False
-    return True
 
 
 def _check_budget(request: Request, options: dict) -> None:
@@ -109,8 +82,7 @@ def _take_render(request: Request, session, anonymous: bool, options: dict) -> N
         return
     _check_budget(request, options)
     settings = request.app.state.settings
-    waiting = session.scalar(select(func.count()).select_from(Preview)
-                             .where(Preview.state.in_(("queued", "rendering"))))
+    waiting = waiting_renders(session)
     if waiting >= settings.max_queued_renders:
         raise ApiError(429, "queue_full", f"{waiting} renders are waiting (the limit "
                        "max_queued_renders); ask again later, or with an API key",
@@ -154,53 +126,20 @@ def get_preview(
     if yarn is None:
         raise ApiError(404, "not_found", f"no yarn with id {yarn_id!r}", "yarn_id")
     options = {"width": width, "height": height, "spp": spp, "length": length, "seed": seed}
-    anonymous = key is None
     try:
         cache_key = preview_cache_key(stored_params(yarn.params), **options)
     except ParameterError as exc:
         raise ApiError(422, "invalid", str(exc)) from None
-    etag = f'"{cache_key}"'
-    headers = {"ETag": etag, "Cache-Control": CACHE_CONTROL}
+    headers = {"ETag": f'"{cache_key}"', "Cache-Control": CACHE_CONTROL}
     # The key names the picture's content: a client holding it holds the picture.
-    if _etag_matches(etag, if_none_match):
+    if _etag_matches(headers["ETag"], if_none_match):
         return Response(status_code=304, headers=headers)
-
-    row = session.get(Preview, cache_key)
-    if row is None:
-        _take_render(request, session, anonymous, options)
-        created = _create(session, Preview(cache_key=cache_key, yarn_id=yarn.id, params=yarn.params,
-                                           options=options, width=width, height=height, spp=spp))
-        if created:
-            _enqueue(request, cache_key)
-            return _pending("queued")
-        row = session.get(Preview, cache_key)
-
-    if row.state == "ready":
-        try:
-            png = blobs.read_bytes(row.blob_key)
-        except (FileNotFoundError, KeyError):  # the blob went missing: render it again
-            if _requeue(session, cache_key, Preview.state == "ready"):
-                _enqueue(request, cache_key)
-            return _pending("queued")
-        return Response(png, media_type="image/png", headers=headers)
-    if row.state == "failed":
-        if not row.retryable:
-            raise ApiError(422, "render_failed", f"the preview cannot be rendered: {row.error}")
-        _take_render(request, session, anonymous, options)
-        if _requeue(session, cache_key, and_(Preview.state == "failed", Preview.retryable.is_(True))):
-            _enqueue(request, cache_key)
-        return _pending("queued")
-
-    now = utcnow()
-    if row.state == "rendering":
-        if row.lease_expires_at is not None and row.lease_expires_at < now and _requeue(
-                session, cache_key, and_(Preview.state == "rendering", Preview.lease_expires_at < now)):
-            _enqueue(request, cache_key)  # its worker died
-            return _pending("queued")
-        return _pending("rendering")
-    # queued: a message that has waited long is taken as lost and sent again (a copy is harmless)
-    stale = now - timedelta(seconds=REENQUEUE_AFTER_S)
-    if row.updated_at < stale and _requeue(
-            session, cache_key, and_(Preview.state == "queued", Preview.updated_at < stale)):
-        _enqueue(request, cache_key)
-    return _pending("queued")
+    try:
+        answer = request_preview(session, blobs, cache_key, yarn.id, yarn.params, options,
+                                 admit=lambda: _take_render(request, session, key is None, options),
+                                 enqueue=lambda k: _enqueue(request, k))
+    except RenderFailed as exc:
+        raise ApiError(422, "render_failed", f"the preview cannot be rendered: {exc}") from None
+    if answer.png is None:
+        return _pending(answer.state)
+    return Response(answer.png, media_type="image/png", headers=headers)

@@ -22,6 +22,7 @@ from core.model import Sample, YarnParams
 from core.params_io import validation_message
 from core.presets import PRESET_NAMES, load_preset_file
 from store.models import FitJob, Yarn
+from store.yarns import add_yarn
 
 __all__ = ["router", "yarn_out"]
 
@@ -77,9 +78,8 @@ def list_yarns(
 
 @router.post("/yarns", status_code=201, response_model=YarnOut, summary="Create a yarn from parameters")
 def create_yarn(body: YarnCreate, session: SessionDep, key: CurrentKey, response: Response) -> YarnOut:
-    yarn = Yarn(name=body.name, material=body.material, notes=body.notes, owner_id=key.id,
-                source="created", params=body.params.model_dump())
-    session.add(yarn)
+    yarn = add_yarn(session, name=body.name, material=body.material, notes=body.notes, owner_id=key.id,
+                    source="created", params=body.params.model_dump())
     session.commit()
     response.headers["Location"] = f"/yarns/{yarn.id}"
     return yarn_out(yarn)
@@ -96,11 +96,10 @@ def derive_yarn(yarn_id: str, body: YarnDerive, session: SessionDep, key: Curren
                 response: Response) -> YarnOut:
     parent = _get_yarn(session, yarn_id)
     params = apply_edits(stored_params(parent.params), body.scale, body.set)
-    yarn = Yarn(name=body.name or f"{parent.name} (derived)",
-                material=body.material if body.material is not None else parent.material,
-                notes=body.notes if body.notes is not None else "",
-                owner_id=key.id, parent_id=parent.id, source="derived", params=params.model_dump())
-    session.add(yarn)
+    yarn = add_yarn(session, name=body.name or f"{parent.name} (derived)",
+                    material=body.material if body.material is not None else parent.material,
+                    notes=body.notes if body.notes is not None else "",
+                    owner_id=key.id, parent_id=parent.id, source="derived", params=params.model_dump())
     session.commit()
     response.headers["Location"] = f"/yarns/{yarn.id}"
     return yarn_out(yarn)

@@ -1,0 +1,143 @@
+"""The ledger side of a preview request: answer the cached picture, or (re)queue its render.
+
+A ``previews`` row (:data:`store.ledger.PREVIEWS`) is created ``queued`` on the
+first request for its cache key. Lost messages need no sweep: the next request
+re-queues a row whose picture went missing, whose retryable failure it may
+retry, whose ``rendering`` lease expired (its worker died), or that stayed
+``queued`` longer than ``reenqueue_after_s`` (its message is taken as lost; a
+copy is harmless).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from datetime import timedelta
+from typing import Any
+
+from sqlalchemy import and_, func, select
+from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session
+
+from store.blobs import BlobStore
+from store.ledger import PREVIEWS
+from store.models import Preview, PreviewState, utcnow
+
+__all__ = ["PreviewAnswer", "RenderFailed", "request_preview", "waiting_renders", "REENQUEUE_AFTER_S"]
+
+#: A row still ``queued`` this long after it was last enqueued has lost its message
+#: (the broker restarted, say) and is enqueued again.
+REENQUEUE_AFTER_S = 30.0
+
+
+class RenderFailed(Exception):
+    """The preview cannot be rendered (bad parameters); the message says why."""
+
+
+@dataclass(frozen=True)
+class PreviewAnswer:
+    """``png`` when the picture is ready, else the ``state`` the render is in."""
+
+    state: str
+    png: bytes | None = None
+
+
+def waiting_renders(session: Session) -> int:
+    """How many renders are queued or rendering."""
+    return session.scalar(select(func.count()).select_from(Preview).where(
+        Preview.state.in_((PreviewState.QUEUED, PreviewState.RENDERING))))
+
+
+def _create(session: Session, row: Preview) -> bool:
+    """Insert the queued row; False when a concurrent request inserted it first."""
+    session.add(row)
+    try:
+        session.commit()
+    except IntegrityError:
+        session.rollback()
+        return False
+    return True
+
+
+def _requeue(session: Session, cache_key: str, condition) -> bool:
+    """Move the row back to ``queued`` when ``condition`` holds; True for the one request that did."""
+    done = PREVIEWS.requeue(session, cache_key, condition)
+    session.commit()
+    return done
+
+
+def request_preview(session: Session, blobs: BlobStore, cache_key: str, yarn_id: str, params: dict[str, Any],
+                    options: dict[str, Any], admit: Callable[[], None], enqueue: Callable[[str], Any],
+                    reenqueue_after_s: float = REENQUEUE_AFTER_S) -> PreviewAnswer:
+    """The picture of ``cache_key``, or the state of its render (queued again where needed).
+
+    Parameters
+    ----------
+    session : Session
+        The request's session (committed here).
+    blobs : BlobStore
+        Where the pictures are.
+    cache_key : str
+        :func:`core.render.preview_cache_key` of ``params`` and ``options``.
+    yarn_id : str
+        The yarn asking (recorded on a new row).
+    params, options : dict
+        What the worker renders: ``YarnParams.model_dump()`` and the render options
+        (``width``, ``height``, ``spp``, ``length``, ``seed``).
+    admit : callable
+        Called before a new render is queued (a new row, or a retry after a failure);
+        raises to refuse it.
+    enqueue : callable
+        ``enqueue(cache_key)`` sends the render to the queue.
+    reenqueue_after_s : float
+        When a ``queued`` row's message is taken as lost.
+
+    Returns
+    -------
+    PreviewAnswer
+        ``ready`` with the PNG, or ``queued`` / ``rendering``.
+
+    Raises
+    ------
+    RenderFailed
+        The render failed for good (bad parameters).
+    """
+    queued = PreviewAnswer(PreviewState.QUEUED)
+    row = session.get(Preview, cache_key)
+    if row is None:
+        admit()
+        if _create(session, Preview(cache_key=cache_key, yarn_id=yarn_id, params=params, options=options,
+                                    width=options["width"], height=options["height"], spp=options["spp"])):
+            enqueue(cache_key)
+            return queued
+        row = session.get(Preview, cache_key)
+
+    if row.state == PreviewState.READY:
+        try:
+            return PreviewAnswer(PreviewState.READY, blobs.read_bytes(row.blob_key))
+        except (FileNotFoundError, KeyError):  # the blob went missing: render it again
+            if _requeue(session, cache_key, Preview.state == PreviewState.READY):
+                enqueue(cache_key)
+            return queued
+    if row.state == PreviewState.FAILED:
+        if not row.retryable:
+            raise RenderFailed(row.error)
+        admit()
+        retryable = and_(Preview.state == PreviewState.FAILED, Preview.retryable.is_(True))
+        if _requeue(session, cache_key, retryable):
+            enqueue(cache_key)
+        return queued
+
+    now = utcnow()
+    if row.state == PreviewState.RENDERING:
+        expired = and_(Preview.state == PreviewState.RENDERING, Preview.lease_expires_at < now)
+        if row.lease_expires_at is not None and row.lease_expires_at < now and _requeue(
+                session, cache_key, expired):
+            enqueue(cache_key)  # its worker died
+            return queued
+        return PreviewAnswer(PreviewState.RENDERING)
+    stale = now - timedelta(seconds=reenqueue_after_s)
+    if row.updated_at < stale and _requeue(
+            session, cache_key, and_(Preview.state == PreviewState.QUEUED, Preview.updated_at < stale)):
+        enqueue(cache_key)
+    return queued
