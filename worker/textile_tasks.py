@@ -16,11 +16,11 @@ last unit is the format's footer (OBJ ``l`` lines, PLY curve records; empty
 for BCC and the other text formats). USD files are written whole, so textile
 jobs write the other formats.
 
-The ``textile_units`` rows are the ledger, as ``fit_jobs`` rows are for
-fits (:mod:`worker.ledger`); the queue carries ``(job id, unit index)`` only:
+The ``textile_units`` rows are the ledger (:data:`store.ledger.TEXTILE_UNITS`),
+as ``fit_jobs`` rows are for fits; the queue carries ``(job id, unit index)`` only:
 
-* :func:`claim_unit` takes a unit with a lease in one conditional ``UPDATE``
-  (queued, or running under an expired lease), so of two workers holding the
+* :func:`claim_unit` takes a unit with a lease (queued, or running under an
+  expired lease), so of two workers holding the
   same message exactly one computes it; the claim names the blob the attempt
   will write and removes the one a killed attempt left;
 * :func:`complete_unit` records the unit's blob and counts it on the job in
@@ -39,11 +39,11 @@ import logging
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
-from datetime import datetime, timedelta
+from datetime import datetime
 
 import numpy as np
 from celery.signals import worker_ready, worker_shutdown
-from sqlalchemy import Engine, and_, func, or_, select, update
+from sqlalchemy import Engine, func, select, update
 from sqlalchemy.orm import Session
 
 from core.curves import Curves
@@ -55,7 +55,8 @@ from core.textile import Unit, load_centre_curves, make_textile, plan_textile, s
 from core.textile.populate import Textile
 from store.blobs import BlobStore
 from store.db import get_engine
-from store.models import TextileJob, TextileUnit, utcnow
+from store.ledger import MAX_UNIT_ATTEMPTS, TEXTILE_UNITS
+from store.models import JobState, TextileJob, TextileUnit, utcnow
 from store.settings import Settings, get_settings
 from worker.app import app
 from worker.broker import TEXTILE_QUEUE, TEXTILE_TASK
@@ -68,13 +69,8 @@ __all__ = ["JobPlan", "PlannedUnit", "plan_job", "run_textiles", "yarn_radius", 
 
 log = logging.getLogger(__name__)
 
-#: A unit is tried at most this often (a worker crash or an internal error each cost one).
-MAX_UNIT_ATTEMPTS = 4
-
 #: The ``run`` of the trailer unit (it belongs to no run of curves).
 TRAILER_RUN = -1
-
-_STALE_QUEUED_S = 600.0
 
 
 def yarn_radius(params: YarnParams) -> float:
@@ -202,11 +198,6 @@ def unit_bytes(fmt: str, arrays, textiles: list[Textile], unit: TextileUnit | Pl
 
 # -- the ledger -----------------------------------------------------------------------------
 
-def _takeable(now: datetime):
-    return or_(TextileUnit.state == "queued",
-               and_(TextileUnit.state == "running", TextileUnit.lease_expires_at < now))
-
-
 def claim_unit(engine: Engine, blobs: BlobStore, job_id: str, index: int, owner: str,
                lease_seconds: float) -> str | None:
     """Take unit ``index`` of job ``job_id`` for ``owner``; returns the key of the blob this attempt
@@ -217,24 +208,16 @@ def claim_unit(engine: Engine, blobs: BlobStore, job_id: str, index: int, owner:
     with Session(engine) as session:
         previous = session.scalar(select(TextileUnit.attempt_blob).where(TextileUnit.job_id == job_id,
                                                                          TextileUnit.index == index))
-        live = select(TextileJob.id).where(TextileJob.id == job_id,
-                                           TextileJob.state.in_(("queued", "running"))).scalar_subquery()
+        live = select(TextileJob.id).where(TextileJob.id == job_id, _live()).scalar_subquery()
         same_attempt = (TextileUnit.attempt_blob.is_(None) if previous is None
                         else TextileUnit.attempt_blob == previous)
-        taken = session.execute(
-            update(TextileUnit)
-            .where(TextileUnit.job_id == live, TextileUnit.index == index,
-                   TextileUnit.attempts < MAX_UNIT_ATTEMPTS, _takeable(now), same_attempt)
-            .values(state="running", lease_owner=owner, attempts=TextileUnit.attempts + 1, attempt_blob=key,
-                    lease_expires_at=now + timedelta(seconds=lease_seconds), updated_at=now)
-            .execution_options(synchronize_session=False)
-        ).rowcount
-        if taken != 1:
+        if not TEXTILE_UNITS.claim(session, (job_id, index), owner, lease_seconds, now=now,
+                                   where=(TextileUnit.job_id == live, same_attempt), attempt_blob=key):
             session.rollback()
             return None
         session.execute(
-            update(TextileJob).where(TextileJob.id == job_id, TextileJob.state == "queued")
-            .values(state="running", started_at=func.coalesce(TextileJob.started_at, now))
+            update(TextileJob).where(TextileJob.id == job_id, TextileJob.state == JobState.QUEUED)
+            .values(state=JobState.RUNNING, started_at=func.coalesce(TextileJob.started_at, now))
             .execution_options(synchronize_session=False)
         )
         session.commit()
@@ -251,17 +234,9 @@ def complete_unit(engine: Engine, job_id: str, index: int, owner: str, blob: tup
     False when ``owner`` lost the lease (nothing is written; the caller deletes its blob).
     """
     key, size, digest = blob
-    now = utcnow()
     with Session(engine) as session:
-        done = session.execute(
-            update(TextileUnit)
-            .where(TextileUnit.job_id == job_id, TextileUnit.index == index, TextileUnit.state == "running",
-                   TextileUnit.lease_owner == owner)
-            .values(state="done", blob_key=key, size=size, sha256=digest, seconds=seconds,
-                    lease_owner=None, lease_expires_at=None, updated_at=now)
-            .execution_options(synchronize_session=False)
-        ).rowcount
-        if done != 1:
+        if not TEXTILE_UNITS.complete(session, (job_id, index), owner, blob_key=key, size=size, sha256=digest,
+                                      seconds=seconds, lease_owner=None):
             session.rollback()
             return False
         session.execute(
@@ -279,30 +254,37 @@ def _finish_if_complete(engine: Engine, job_id: str) -> None:
     with Session(engine) as session:
         row = session.execute(select(TextileJob.units_done, TextileJob.n_units, TextileJob.state)
                               .where(TextileJob.id == job_id)).first()
-        if row is None or row[0] != row[1] or row[2] != "running":
+        if row is None or row[0] != row[1] or row[2] != JobState.RUNNING:
             return
         shas = session.scalars(select(TextileUnit.sha256).where(TextileUnit.job_id == job_id)
                                .order_by(TextileUnit.index)).all()
         etag = hashlib.sha256(" ".join([job_id, *shas]).encode()).hexdigest()[:32]
         session.execute(
             update(TextileJob)
-            .where(TextileJob.id == job_id, TextileJob.state == "running",
+            .where(TextileJob.id == job_id, TextileJob.state == JobState.RUNNING,
                    TextileJob.units_done == TextileJob.n_units)
-            .values(state="succeeded", finished_at=utcnow(), etag=etag,
+            .values(state=JobState.SUCCEEDED, finished_at=utcnow(), etag=etag,
                     total_bytes=TextileJob.header_size + TextileJob.bytes_done)
             .execution_options(synchronize_session=False)
         )
         session.commit()
 
 
-def _fail_job(engine: Engine, job_id: str, reason: str) -> None:
+def _live():
+    """The job is queued or running."""
+    return TextileJob.state.in_((JobState.QUEUED, JobState.RUNNING))
+
+
+def _fail_job(engine: Engine, job_id: str, reason: str) -> bool:
+    """Fail the job, if it is live, with ``reason``; True when it did."""
     with Session(engine) as session:
-        session.execute(
-            update(TextileJob).where(TextileJob.id == job_id, TextileJob.state.in_(("queued", "running")))
-            .values(state="failed", reason=reason[:2000], finished_at=utcnow())
+        failed = session.execute(
+            update(TextileJob).where(TextileJob.id == job_id, _live())
+            .values(state=JobState.FAILED, reason=reason[:2000], finished_at=utcnow())
             .execution_options(synchronize_session=False)
-        )
+        ).rowcount
         session.commit()
+    return failed == 1
 
 
 def enqueue_unit(job_id: str, index: int, celery=None, countdown: float | None = None) -> bool:
@@ -320,62 +302,23 @@ def enqueue_unit(job_id: str, index: int, celery=None, countdown: float | None =
 
 
 def sweep(engine: Engine, celery=None, grace_s: float = 15.0, now: datetime | None = None) -> list:
-    """Put back units whose worker died and re-send units whose message was lost; returns them.
+    """Put back units whose worker died and re-send units whose message was lost
+    (:meth:`store.ledger.Ledger.sweep`, over the units of live jobs); returns those sent.
 
     * ``running`` with an expired lease: back to ``queued`` and sent again (the job fails
       once a unit has used :data:`MAX_UNIT_ATTEMPTS`);
     * ``queued`` and last sent more than ``grace_s`` ago while the textile queue is empty,
       or more than 10 minutes ago whatever it holds: sent again.
-
-    Each change is a conditional ``UPDATE`` and only the worker whose ``UPDATE`` matched
-    sends, so several workers sweep at once safely.
     """
-    now = now or utcnow()
-    live = TextileJob.state.in_(("queued", "running"))
-    with Session(engine) as session:
-        expired = session.execute(
-            select(TextileUnit.job_id, TextileUnit.index, TextileUnit.attempts)
-            .join(TextileJob, TextileJob.id == TextileUnit.job_id)
-            .where(live, TextileUnit.state == "running", TextileUnit.lease_expires_at < now)).all()
-        waiting = session.execute(
-            select(TextileUnit.job_id, TextileUnit.index, TextileUnit.updated_at)
-            .join(TextileJob, TextileJob.id == TextileUnit.job_id)
-            .where(live, TextileUnit.state == "queued",
-                   TextileUnit.updated_at < now - timedelta(seconds=grace_s))).all()
-    sent = []
-    for job_id, index, attempts in expired:
-        if attempts >= MAX_UNIT_ATTEMPTS:
-            _fail_job(engine, job_id, f"gave up on work unit {index} after {attempts} attempts: "
-                                      "the workers running it stopped")
-            continue
-        if _touch(engine, job_id, index, now, TextileUnit.state == "running",
-                  TextileUnit.lease_expires_at < now):
-            log.warning("textile unit %s/%d: lease expired (worker lost), queued again", job_id, index)
-            sent.append((job_id, index))
-    if waiting:
-        empty = queue_size(celery or app, queue=TEXTILE_QUEUE) == 0
-        stale = now - timedelta(seconds=_STALE_QUEUED_S)
-        for job_id, index, updated_at in waiting:
-            if (empty or updated_at < stale) and _touch(engine, job_id, index, now,
-                                                        TextileUnit.state == "queued",
-                                                        TextileUnit.updated_at == updated_at):
-                log.warning("textile unit %s/%d: queued but not on the queue, sent again", job_id, index)
-                sent.append((job_id, index))
-    for job_id, index in sent:
-        enqueue_unit(job_id, index, celery)
-    return sent
+    def give_up(key, attempts: int) -> bool:
+        return _fail_job(engine, key[0], f"gave up on work unit {key[1]} after {attempts} attempts: "
+                                         "the workers running it stopped")
 
-
-def _touch(engine: Engine, job_id: str, index: int, now: datetime, *conditions) -> bool:
-    """Put unit ``index`` back to ``queued`` (sent at ``now``) if ``conditions`` hold; True when it did."""
-    with Session(engine) as session:
-        moved = session.execute(
-            update(TextileUnit).where(TextileUnit.job_id == job_id, TextileUnit.index == index, *conditions)
-            .values(state="queued", lease_owner=None, lease_expires_at=None, updated_at=now)
-            .execution_options(synchronize_session=False)
-        ).rowcount
-        session.commit()
-    return moved == 1
+    result = TEXTILE_UNITS.sweep(
+        engine, send=lambda key: enqueue_unit(*key, celery),
+        queue_empty=lambda: queue_size(celery or app, queue=TEXTILE_QUEUE) == 0, give_up=give_up,
+        grace_s=grace_s, now=now, where=(TextileUnit.job_id.in_(select(TextileJob.id).where(_live())),))
+    return result.expired + result.lost
 
 
 # -- the task -------------------------------------------------------------------------------
@@ -424,8 +367,8 @@ def run_unit(job_id: str, index: int, settings: Settings | None = None) -> str:
         if _attempts(engine, job_id, index) >= MAX_UNIT_ATTEMPTS:
             _fail_job(engine, job_id, f"work unit {index}: internal error: {type(exc).__name__}: {exc}")
             return "failed"
-        if _touch(engine, job_id, index, utcnow(), TextileUnit.state == "running",
-                  TextileUnit.lease_owner == owner):  # back to the queue, tried again shortly
+        if TEXTILE_UNITS.requeue(engine, (job_id, index),
+                                 TEXTILE_UNITS.held_by(owner)):  # back to the queue, tried again shortly
             enqueue_unit(job_id, index, countdown=2.0)
         return "retry"
     if not complete_unit(engine, job_id, index, owner, blob, unit.stop - unit.start,
