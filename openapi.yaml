@@ -2160,7 +2160,19 @@ components:
           format: date-time
           title: Created At
         params:
-          $ref: '#/components/schemas/YarnParams'
+          anyOf:
+          - $ref: '#/components/schemas/YarnParams'
+          - additionalProperties: true
+            type: object
+          title: Params
+          description: the parameter set; as stored, unchecked, when params_error is set
+        params_error:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Params Error
+          description: why the stored parameters are outside the bounds of this version (a yarn written
+            by an older one); null for a valid set
       type: object
       required:
       - id

@@ -54,7 +54,12 @@ class YarnOut(BaseModel):
     parent_id: str | None
     fit_job_id: str | None
     created_at: datetime
-    params: YarnParams
+    params: Annotated[YarnParams | dict[str, Any], Field(
+        union_mode="left_to_right",
+        description="the parameter set; as stored, unchecked, when params_error is set")]
+    params_error: str | None = Field(
+        None, description="why the stored parameters are outside the bounds of this version "
+                          "(a yarn written by an older one); null for a valid set")
 
 
 class YarnPage(BaseModel):

@@ -32,9 +32,15 @@ YarnId = Annotated[str, "yarn id"]
 
 
 def yarn_out(y: Yarn) -> YarnOut:
+    """The yarn as answered; a parameter set stored out of bounds (by an older version) is
+    answered as stored, with ``params_error`` saying why."""
+    try:
+        params, error = YarnParams.model_validate(y.params), None
+    except ValidationError as exc:
+        params, error = y.params, f"the yarn's parameters are out of bounds: {validation_message(exc)}"
     return YarnOut(id=y.id, name=y.name, material=y.material, notes=y.notes, source=y.source,
                    owner_id=y.owner_id, parent_id=y.parent_id, fit_job_id=y.fit_job_id,
-                   created_at=y.created_at, params=YarnParams.model_validate(y.params))
+                   created_at=y.created_at, params=params, params_error=error)
 
 
 def _get_yarn(session, yarn_id: str) -> Yarn:

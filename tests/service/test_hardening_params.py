@@ -1,6 +1,7 @@
 """Absurd parameters and text, on PostgreSQL and SQLite: overflowing edits, lone surrogates
 and physically meaningless values are 422 naming the field and the reason, and a yarn stored
-with such values before the bounds held is answered 422 (never a 500 or a 202 forever)."""
+with such values before the bounds held is answered 422 (never a 500 or a 202 forever), and
+listed with the reason."""
 
 from __future__ import annotations
 
@@ -93,3 +94,23 @@ def test_a_yarn_stored_out_of_bounds_is_422_not_202_forever(client, service_sett
     with session_scope(engine) as s:  # and no render was queued for it
         assert s.query(Preview).filter(Preview.yarn_id == "legacyabsurd").count() == 0
     engine.dispose()
+
+
+def test_a_yarn_stored_out_of_bounds_is_listed_with_the_reason(client, service_settings):
+    from store.db import make_engine, session_scope
+    from store.models import Yarn
+
+    params = {**load_preset("cotton1").model_dump(), "ply_radius": -1.0}
+    engine = make_engine(service_settings.database_url)
+    with session_scope(engine) as s:  # as the service stored it before the bounds held
+        s.add(Yarn(id="legacylisted", name="legacy listed", source="created", params=params))
+    engine.dispose()
+    listed = client.get("/yarns", params={"limit": 200})
+    assert listed.status_code == 200, listed.text
+    items = {y["id"]: y for y in listed.json()["items"]}
+    legacy = items["legacylisted"]
+    assert legacy["params"] == params
+    assert "ply_radius" in legacy["params_error"] and "out of bounds" in legacy["params_error"]
+    assert all(y["params_error"] is None for i, y in items.items() if i.startswith("preset-"))
+    one = client.get("/yarns/legacylisted")
+    assert one.status_code == 200 and one.json()["params_error"] == legacy["params_error"]
