@@ -10,6 +10,7 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationErr
 from api.errors import ApiError
 from core.model import YarnParams
 from core.params_io import validation_message
+from store.models import JobState
 
 __all__ = ["stored_params", "Text", "YarnOut", "YarnPage", "YarnCreate", "YarnDerive", "JobOut", "JobPage",
            "UploadOut", "Health", "CheckOut"]
@@ -101,7 +102,7 @@ class UploadOut(BaseModel):
 
 class JobOut(BaseModel):
     id: str
-    state: Literal["queued", "running", "succeeded", "failed"]
+    state: Literal[tuple(s.value for s in JobState)]
     stage: str | None
     progress: float
     attempts: int

@@ -44,7 +44,7 @@ CACHE_CONTROL = "public, max-age=86400"
 class PreviewPending(BaseModel):
     """The preview is not rendered yet: ask again after ``retry_after`` seconds."""
 
-    state: Literal["queued", "rendering"]
+    state: Literal[PreviewState.QUEUED.value, PreviewState.RENDERING.value]
     retry_after: int
 
 
