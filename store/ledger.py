@@ -31,8 +31,11 @@ well within a lease.
 from __future__ import annotations
 
 import logging
+import os
+import socket
 import threading
 import time
+import uuid
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
 from datetime import datetime, timedelta
@@ -44,7 +47,7 @@ from sqlalchemy.orm import Session
 from store.models import FitJob, JobState, Preview, PreviewState, TextileUnit, UnitState, UtcDateTime, utcnow
 
 __all__ = ["Ledger", "Heartbeat", "SweepResult", "FIT_JOBS", "PREVIEWS", "TEXTILE_UNITS", "MAX_UNIT_ATTEMPTS",
-           "at"]
+           "at", "new_lease_owner"]
 
 log = logging.getLogger(__name__)
 
@@ -53,6 +56,11 @@ MAX_UNIT_ATTEMPTS = 4
 
 #: A queued row is sent again whatever the queue holds once it has waited this long.
 STALE_QUEUED_S = 600.0
+
+
+def new_lease_owner() -> str:
+    """A lease token unique to one attempt: ``host:pid:random``."""
+    return f"{socket.gethostname()}:{os.getpid()}:{uuid.uuid4().hex[:12]}"
 
 
 def at(value: datetime):

@@ -18,9 +18,6 @@ rests on the row (the protocol is :mod:`store.ledger`'s):
 
 from __future__ import annotations
 
-import os
-import socket
-import uuid
 from dataclasses import dataclass
 from datetime import datetime
 from typing import Any
@@ -29,7 +26,7 @@ from sqlalchemy import Engine, func, select
 from sqlalchemy.orm import Session
 
 from store import ledger as store_ledger
-from store.ledger import FIT_JOBS, at
+from store.ledger import FIT_JOBS, at, new_lease_owner
 from store.models import FitJob, utcnow
 from store.yarns import add_yarn
 
@@ -51,11 +48,6 @@ class Claim:
     owner: str
     attempt: int
     max_attempts: int
-
-
-def new_lease_owner() -> str:
-    """A lease token unique to one attempt: ``host:pid:random``."""
-    return f"{socket.gethostname()}:{os.getpid()}:{uuid.uuid4().hex[:12]}"
 
 
 def claim(engine: Engine, job_id: str, owner: str, lease_seconds: float,

@@ -33,12 +33,11 @@ from sqlalchemy.orm import Session
 from core.errors import YarnfitError
 from store.blobs import BlobStore
 from store.db import get_engine
-from store.ledger import PREVIEWS, Heartbeat
+from store.ledger import PREVIEWS, Heartbeat, new_lease_owner
 from store.models import Preview
 from store.settings import Settings, get_settings
 from worker.app import app
 from worker.broker import RENDER_QUEUE, RENDER_TASK
-from worker.ledger import new_lease_owner
 
 __all__ = ["render_preview_task", "run_render", "claim", "enqueue_render", "RENDER_TIME_LIMIT_S"]
 

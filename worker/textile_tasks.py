@@ -55,13 +55,12 @@ from core.textile import Unit, load_centre_curves, make_textile, plan_textile, s
 from core.textile.populate import Textile
 from store.blobs import BlobStore
 from store.db import get_engine
-from store.ledger import MAX_UNIT_ATTEMPTS, TEXTILE_UNITS
+from store.ledger import MAX_UNIT_ATTEMPTS, TEXTILE_UNITS, new_lease_owner
 from store.models import JobState, TextileJob, TextileUnit, utcnow
 from store.settings import Settings, get_settings
 from worker.app import app
 from worker.broker import TEXTILE_QUEUE, TEXTILE_TASK
 from worker.dispatch import Sweeper, queue_size
-from worker.ledger import new_lease_owner
 
 __all__ = ["JobPlan", "PlannedUnit", "plan_job", "run_textiles", "yarn_radius", "header_bytes", "unit_bytes",
            "claim_unit", "complete_unit", "run_unit", "enqueue_unit", "sweep", "textile_unit_task",
