@@ -21,9 +21,9 @@ and its attempt limit, and offers one vocabulary:
 * :meth:`Ledger.sweep`: requeue the rows whose lease expired and the queued
   rows whose message the broker lost, and send them again.
 
-Every method takes a :class:`~sqlalchemy.orm.Session` (the change joins the
+Every change takes a :class:`~sqlalchemy.orm.Session` (it joins the
 caller's transaction, which commits it) or an :class:`~sqlalchemy.Engine`
-(the change commits on its own). Times are the workers' and the API's
+(it commits on its own); the sweep takes the engine. Times are the workers' and the API's
 clocks (UTC); machines sharing a database must keep them in sync (NTP),
 well within a lease.
 """
