@@ -1,12 +1,15 @@
 """The fitting pipeline (Fig. 4): runs the stages in order, reports progress, pools samples.
 
-Stages (:data:`core.fit.options.STAGES`): ``axis`` (:mod:`~core.fit.axis`),
-``plies`` (:mod:`~core.fit.plies`, Eq. 5; then the pieces of broken fibers
-are joined, :mod:`~core.fit.chain`), ``untie`` (:mod:`~core.fit.untie`,
-Sec. 4.2), ``classify`` (:mod:`~core.fit.classify`, Eq. 6), ``migration``
-(:mod:`~core.fit.migration`, Eqs. 2, 3, 7, 8), ``density``
-(:mod:`~core.fit.density`, Eqs. 9-10), ``flyaways`` (:mod:`~core.fit.flyaways`,
-Sec. 5.2) and ``validate`` (:mod:`~core.fit.report`).
+:func:`fit_yarn` runs one function per stage of :data:`core.fit.options.STAGES`
+over one :class:`~core.fit.state.FitState`, and
+:func:`~core.fit.state.yarn_params` assembles the model's parameters from it.
+The stages: ``axis`` (:mod:`~core.fit.axis`), ``plies`` (:mod:`~core.fit.plies`,
+Eq. 5; then the pieces of broken fibers are joined, :mod:`~core.fit.chain`),
+``untie`` (:mod:`~core.fit.untie`, Sec. 4.2), ``classify``
+(:mod:`~core.fit.classify`, Eq. 6), ``migration`` (:mod:`~core.fit.migration`,
+Eqs. 2, 3, 7, 8), ``density`` (:mod:`~core.fit.density`, Eqs. 9-10),
+``flyaways`` (:mod:`~core.fit.flyaways`, Sec. 5.2, Eq. 11) and ``validate``
+(:mod:`~core.fit.report`). docs/fitting.md describes each stage's estimator.
 
 Several samples of one yarn are pooled: each gets its own axis, ply phase
 and untying; the ply helix parameters are averaged weighted by sample
@@ -18,7 +21,6 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from functools import partial
 
 import numpy as np
@@ -26,9 +28,9 @@ import numpy as np
 from core.curves import Curves
 from core.errors import FitError
 from core.fit import report as fit_report
-from core.fit.axis import YarnAxis, fit_axis, to_axis_frame
+from core.fit.axis import fit_axis, to_axis_frame
 from core.fit.chain import join_pieces
-from core.fit.classify import ALIEN, FLYAWAY, REGULAR, Classes, classify, radii
+from core.fit.classify import ALIEN, FLYAWAY, REGULAR, classify, radii
 from core.fit.density import fit_density
 from core.fit.flyaways import (
     FlyawayFit,
@@ -48,27 +50,14 @@ from core.fit.plies import (
     estimate_ply_count,
     fit_ply_helix,
 )
-from core.fit.untie import UntiedPlies, fiber_count, plane_crossings, reassign_plies, spans, untie, z_extent
-from core.model import YarnParams
+from core.fit.state import FitState, SampleFit, yarn_params
+from core.fit.untie import fiber_count, plane_crossings, reassign_plies, spans, untie, z_extent
 
 __all__ = ["fit_yarn"]
 
 Progress = Callable[[str, float], None]
+Step = Callable[[float], None]
 DEFAULT_OPTIONS = FitOptions()
-
-
-@dataclass
-class _Sample:
-    axis: YarnAxis
-    fibers: Curves
-    centers: Curves | None
-    helix: PlyHelix | None = None
-    ply: np.ndarray | None = None
-    untied: UntiedPlies | None = None
-    classes: Classes | None = None
-    r: np.ndarray | None = None
-    hairs: np.ndarray | None = None
-    joins: int = 0
 
 
 class _Clock:
@@ -88,12 +77,51 @@ class _Clock:
         self.step(stage, 1.0)
 
 
+def fit_yarn(samples: MeasuredSample | Sequence[MeasuredSample], options: FitOptions = DEFAULT_OPTIONS,
+             progress: Progress | None = None) -> FitResult:
+    """Fit every parameter of the procedural yarn model to measured fibers (Secs. 4-5).
+
+    Parameters
+    ----------
+    samples : MeasuredSample or sequence of them
+        One or more measured pieces of the same yarn; they are pooled.
+    options : FitOptions
+        The fit's settings; every field has a working default.
+    progress : callable(stage, fraction), optional
+        Called as the stages advance; stage names are :data:`core.fit.options.STAGES`.
+
+    Returns
+    -------
+    FitResult
+        The fitted parameters, the JSON report of every stage and the seconds per stage.
+
+    Raises
+    ------
+    FitError
+        Too few fibers, no yarn found, ply-centre curves contradicting the ply count, NaNs.
+    """
+    if isinstance(samples, MeasuredSample):
+        samples = [samples]
+    measured = list(samples)
+    if not measured:
+        raise FitError("no measured sample was given")
+    clock = _Clock(progress)
+    state = FitState(options=options, measured=measured, report={"samples": len(measured)})
+    for name, stage in _STAGES:
+        stage(state, partial(clock.step, name))
+        clock.done(name)
+    return FitResult(params=state.params, report=state.report, timings=dict(clock.timings))
+
+
+# -- axis ----------------------------------------------------------------------------------
+
 def _check_curves(curves: Curves, what: str) -> None:
     if not np.all(np.isfinite(curves.points)):
         raise FitError(f"the {what} contain NaN or infinite coordinates")
 
 
-def _prepare(sample: MeasuredSample, min_fibers: int) -> _Sample:
+def _prepare(sample: MeasuredSample, min_fibers: int) -> SampleFit:
+    """One sample's yarn axis, its curves on the yarn and its ply centres, in the axis frame."""
     fibers = sample.fibers
     _check_curves(fibers, "fibers")
     fibers = fibers.select(fibers.counts >= 2)
@@ -108,198 +136,41 @@ def _prepare(sample: MeasuredSample, min_fibers: int) -> _Sample:
     if sample.ply_centers is not None:
         _check_curves(sample.ply_centers, "ply-centre curves")
         centers = to_axis_frame(sample.ply_centers.select(sample.ply_centers.counts >= 2), axis)
-    return _Sample(axis=axis, fibers=to_axis_frame(inside, axis), centers=centers)
+    return SampleFit(axis=axis, fibers=to_axis_frame(inside, axis), centers=centers)
 
 
-def fit_yarn(samples: MeasuredSample | Sequence[MeasuredSample], options: FitOptions = DEFAULT_OPTIONS,
-             progress: Progress | None = None) -> FitResult:
-    """Fit every parameter of the procedural yarn model to measured fibers (Secs. 4-5).
+def axis_stage(state: FitState, step: Step) -> None:
+    """Stage ``axis``: each sample's yarn axis (a line through slab centroids) and its dust.
 
-    Parameters
-    ----------
-    samples : MeasuredSample or sequence of them
-        One or more measured pieces of the same yarn; they are pooled.
-    options : FitOptions
-    progress : callable(stage, fraction), optional
-        Called as the stages advance; stage names are :data:`core.fit.options.STAGES`.
-
-    Raises
-    ------
-    FitError
-        Too few fibers, no yarn found, ply-centre curves contradicting the ply count, NaNs.
+    The paper takes the axis as given; any tilt, offset, curve order or
+    direction is accepted here. Sets ``samples`` and ``lengths``.
     """
-    if isinstance(samples, MeasuredSample):
-        samples = [samples]
-    samples = list(samples)
-    if not samples:
-        raise FitError("no measured sample was given")
-    clock = _Clock(progress)
-    rep: dict = {"samples": len(samples)}
+    state.samples = []
+    for i, s in enumerate(state.measured):
+        state.samples.append(_prepare(s, state.options.min_fibers))
+        step((i + 1) / len(state.measured))
+    state.report["axis"] = [{"tilt_rad": p.axis.tilt, "length": p.axis.length,
+                             "dust_curves": int((~p.axis.inliers).sum())} for p in state.samples]
+    state.lengths = np.array([p.axis.length for p in state.samples])
 
-    # -- axis ------------------------------------------------------------------------------
-    prepared = []
-    for i, s in enumerate(samples):
-        prepared.append(_prepare(s, options.min_fibers))
-        clock.step("axis", (i + 1) / len(samples))
-    rep["axis"] = [{"tilt_rad": p.axis.tilt, "length": p.axis.length,
-                    "dust_curves": int((~p.axis.inliers).sum())} for p in prepared]
-    clock.done("axis")
 
-    # -- plies -----------------------------------------------------------------------------
+# -- plies ---------------------------------------------------------------------------------
+
+def _ply_count(state: FitState) -> int:
+    """K: given in the options, else the number of tracked centres, else estimated."""
+    prepared = state.samples
     given = [p.centers for p in prepared if p.centers is not None]
-    K = options.plies
+    K = state.options.plies
     if K is None and given:
         K = len(given[0])
     if K is None:
         longest = max(prepared, key=lambda p: p.axis.length)
-        K, scores = estimate_ply_count(longest.fibers, longest.axis.length, options.max_plies)
-        rep["ply_count_scores"] = {str(k): v for k, v in scores.items()}
+        K, scores = estimate_ply_count(longest.fibers, longest.axis.length, state.options.max_plies)
+        state.report["ply_count_scores"] = {str(k): v for k, v in scores.items()}
     for p in prepared:
         if p.centers is not None and len(p.centers) != K:
             raise FitError(f"{len(p.centers)} ply-centre curves were given but the yarn has {K} plies")
-    for i, p in enumerate(prepared):
-        if p.centers is not None:
-            p.helix = fit_ply_helix(p.centers, K)
-        else:
-            _, p.ply, p.helix = estimate_ply_centers(p.fibers, p.axis.length, K)
-        if options.join_pieces:
-            chained = join_pieces(p.fibers, apart=partial(_near_ply_centre, helix=p.helix))
-            p.fibers, p.joins = chained.curves, chained.joins
-        if options.join_pieces or p.centers is not None:
-            p.ply = assign_plies(p.fibers, p.helix)
-        p.helix = fit_orbits(p.fibers, p.ply, p.helix)
-        clock.step("plies", (i + 1) / len(prepared))
-    lengths = np.array([p.axis.length for p in prepared])
-    signs = {np.sign(p.helix.wavenumber) for p in prepared}
-    if len(signs) > 1:
-        raise FitError("the samples disagree on the ply twist direction; are they the same yarn?")
-    rep["plies"] = {"plies": K, "from_tracked_centres": [p.centers is not None for p in prepared],
-                    "residual_rms": [p.helix.residual for p in prepared],
-                    "joined_pieces": [p.joins for p in prepared],
-                    "ply_radius": [p.helix.ply_radius for p in prepared],
-                    "ply_pitch": [p.helix.pitch for p in prepared]}
-    clock.done("plies")
-
-    # -- untie -----------------------------------------------------------------------------
-    ex0 = ey0 = 0.0
-    for rnd in range(2):
-        cloud = []
-        for p in prepared:
-            if rnd:
-                p.ply = reassign_plies(p.fibers, p.helix, ex0, ey0)
-                p.helix = fit_orbits(p.fibers, p.ply, p.helix)
-            p.untied = untie(p.fibers, p.helix, p.ply, p.axis.length)
-            half = 0.5 * p.axis.length
-            pts, _ = plane_crossings(p.untied.curves, -half, half, options.planes)
-            cloud.append(pts[:, :2])
-        cloud = np.concatenate(cloud)
-        if len(cloud) < 10:
-            raise FitError("no yarn found: hardly any fiber crosses the yarn's cross-sections")
-        ex0, ey0 = 2.0 * cloud.std(axis=0)
-    rho = float(np.average([p.helix.radius for p in prepared], weights=lengths))
-    k_ply = float(np.average([p.helix.wavenumber for p in prepared], weights=lengths))
-    rep["plies"]["ply_radius_refitted"] = [p.helix.ply_radius for p in prepared]
-    clock.done("untie")
-
-    # -- classify --------------------------------------------------------------------------
-    for p in prepared:
-        p.r = radii(p.untied.curves, ex0, ey0)
-        p.classes = classify(p.untied.curves, p.ply, p.r, K, options.c_min, options.c_max)
-    clock.done("classify")
-
-    # -- migration -------------------------------------------------------------------------
-    regular = []
-    for p in prepared:
-        p.hairs = short_hairs(p.untied.curves, p.r) & (p.classes.label == REGULAR)
-        use = (p.classes.label == REGULAR) & ~p.hairs & (z_extent(p.untied.curves) > 0)
-        regular.append(p.untied.curves.select(use))
-    k_fib, twist_rms, _ = fit_twist(Curves.concat(regular), *_xy(Curves.concat(regular), ex0, ey0))
-    if k_fib == 0.0:
-        raise FitError("the regular fibers show no twist inside their plies")
-    min_span = 0.25 * abs(2.0 * np.pi / k_fib)
-    regular = [c.select(z_extent(c) >= min_span) for c in regular]
-    # each curve's sample length: its share of it makes the density stage count a broken fiber
-    # once, and the loops of a broken piece ramp down to the sample's ends
-    sample_length = np.concatenate([np.full(len(c), p.axis.length) for c, p in zip(regular, prepared)])
-    reg = Curves.concat(regular)
-    if len(reg) < options.min_fibers:
-        raise FitError(f"too few regular fibers to fit migration: {len(reg)} span a quarter "
-                       f"of a fiber turn, at least {options.min_fibers} are needed")
-    x, y = _xy(reg, ex0, ey0)
-    k_fib, twist_rms, twisting = fit_twist(reg, x, y)
-    reg, sample_length = reg.select(twisting), sample_length[twisting]
-    coverage = np.minimum(z_extent(reg) / sample_length, 1.0)
-    x, y = _xy(reg, ex0, ey0)
-    mig, kept = fit_migration(reg, x, y, k_fib)
-    mig, humps = refit_with_loops(reg, x, y, k_fib, mig, half_length=0.5 * sample_length)
-    clock.done("migration")
-
-    # -- density ---------------------------------------------------------------------------
-    dens = fit_density(mig.radius, weights=coverage)
-    ex, ey = ex0 * dens.scale, ey0 * dens.scale
-    b = float(np.sqrt(ex * ey))
-    clock.done("density")
-
-    # -- flyaways --------------------------------------------------------------------------
-    hairs = loops = 0
-    fly_parts = []
-    extent_sum = 0.0
-    for p in prepared:
-        cur = p.untied.curves
-        r = p.r / dens.scale
-        lab = p.classes.label
-        thr = p.classes.flyaway_threshold / dens.scale
-        whole = p.hairs
-        sel = (lab == FLYAWAY) | whole
-        fly = cur.select(sel)
-        fly = Curves(fly.points / np.array([ex, ey, 1.0]), fly.offsets)
-        rf = np.concatenate([r[cur.offsets[i]:cur.offsets[i + 1]] for i in np.flatnonzero(sel)]) \
-            if sel.any() else np.empty(0)
-        half = 0.5 * p.axis.length
-        fa = fit_flyaways(fly, rf, thr, p.ply[sel], b, (-half, half), whole_hairs=whole[sel],
-                          wavenumber=k_fib)
-        fly_parts.append(fa)
-        hairs += fa.hairs
-        loops += fa.loops
-        ext = spans(cur, (-half, half))
-        extent_sum += float(ext[lab != ALIEN].sum()) - fa.hair_extent
-    total = float(lengths.sum())
-    m = fiber_count(extent_sum, total, K)
-    reg_loops = lifted_humps(humps, np.hypot(x, y) / dens.scale, b)
-    fly_parts.append(FlyawayFit(hairs=0, loops=len(reg_loops), hair_tips=[], loop_peaks=reg_loops,
-                                slopes_z=[], slopes_theta=[], hair_extent=0.0))
-    loops += len(reg_loops)
-    fa = flyaway_params(fly_parts, total, K, b)
-
-    params = YarnParams(
-        plies=K, fibers_per_ply=int(min(m, 5000)), ply_radius=2.0 * rho,
-        ply_pitch=float(2.0 * np.pi / k_ply) if k_ply != 0 else 1e6,
-        ellipse_x=float(ex), ellipse_y=float(ey),
-        density_epsilon=float(np.clip(dens.epsilon, 0, 0.5)),
-        density_beta=float(np.clip(dens.beta, 0, 100)),
-        fiber_pitch=float(2.0 * np.pi / k_fib), migration_min=float(mig.r_min),
-        migration_max=float(mig.r_max), migration_frequency=float(mig.s),
-        loop_density=fa["loop_density"], hair_density=fa["hair_density"],
-        loop_max_radius=fa["loop_max_radius"], hair_min_radius=fa["hair_min_radius"],
-        hair_span_radius=fa["hair_span_radius"], hair_span_z=fa["hair_span_z"],
-        hair_span_theta=fa["hair_span_theta"])
-    # lifted humps count only the loops that lift their hump by MIN_GAIN: add the share unseen
-    share = detectable_share(params, min(float(lengths.mean()), 2.0)) if reg_loops else 1.0
-    unseen = len(reg_loops) * (1.0 / max(share, 0.5) - 1.0)
-    params = params.model_copy(update={"loop_density": params.loop_density + unseen / (total * K)})
-    clock.done("flyaways")
-
-    rep.update(fit_report.stage_report(
-        prepared=prepared, cloud=cloud, ellipse0=(ex0, ey0), scale=dens.scale, twist_rms=twist_rms,
-        migration=mig, kept=kept, density=dens, flyaways=fly_parts, hairs=hairs, loops=loops,
-        options=options))
-    rep["flyaways"]["detectable_loop_share"] = share
-
-    # -- validate --------------------------------------------------------------------------
-    if options.validate_fit:
-        rep["validation"] = fit_report.validate(params, prepared, total, options)
-    clock.done("validate")
-    return FitResult(params=params, report=rep, timings=dict(clock.timings))
+    return K
 
 
 def _near_ply_centre(points: np.ndarray, helix: PlyHelix, share: float = 0.25) -> np.ndarray:
@@ -311,5 +182,233 @@ def _near_ply_centre(points: np.ndarray, helix: PlyHelix, share: float = 0.25) -
     return near
 
 
-def _xy(curves: Curves, ex: float, ey: float) -> tuple[np.ndarray, np.ndarray]:
+def ply_stage(state: FitState, step: Step) -> None:
+    """Stage ``plies``: K and the ply-centre helix of Eqs. 4-5, per sample.
+
+    With tracked centres, Eq. 5 by least squares; without, the helix is
+    estimated from the fibers (:func:`~core.fit.plies.estimate_ply_centers`).
+    The broken pieces of fibers are then joined (:mod:`core.fit.chain`), each
+    curve assigned a ply, and the helix refitted to the fibers' orbits
+    (:mod:`core.fit.orbits`). Sets ``plies`` and each sample's ``helix``,
+    ``ply``, ``fibers`` and ``joins``.
+    """
+    options, prepared = state.options, state.samples
+    K = state.plies = _ply_count(state)
+    for i, p in enumerate(prepared):
+        if p.centers is not None:
+            p.helix = fit_ply_helix(p.centers, K)
+        else:
+            _, p.ply, p.helix = estimate_ply_centers(p.fibers, p.axis.length, K)
+        if options.join_pieces:
+            chained = join_pieces(p.fibers, apart=partial(_near_ply_centre, helix=p.helix))
+            p.fibers, p.joins = chained.curves, chained.joins
+        if options.join_pieces or p.centers is not None:
+            p.ply = assign_plies(p.fibers, p.helix)
+        p.helix = fit_orbits(p.fibers, p.ply, p.helix)
+        step((i + 1) / len(prepared))
+    signs = {np.sign(p.helix.wavenumber) for p in prepared}
+    if len(signs) > 1:
+        raise FitError("the samples disagree on the ply twist direction; are they the same yarn?")
+    state.report["plies"] = {"plies": K, "from_tracked_centres": [p.centers is not None for p in prepared],
+                             "residual_rms": [p.helix.residual for p in prepared],
+                             "joined_pieces": [p.joins for p in prepared],
+                             "ply_radius": [p.helix.ply_radius for p in prepared],
+                             "ply_pitch": [p.helix.pitch for p in prepared]}
+
+
+# -- untie ---------------------------------------------------------------------------------
+
+def untie_stage(state: FitState, step: Step) -> None:
+    """Stage ``untie``: every ply moved onto the z axis, and its elliptical cross-section (Sec. 4.2).
+
+    Each ply is turned back and shifted onto z (:func:`~core.fit.untie.untie`);
+    the fibers' crossings of ``options.planes`` planes form the stacked
+    cross-section (Fig. 7), and (e_X, e_Y) = 2 sigma of it. A second round
+    reassigns the fibers to plies in that ellipse's metric and refits the
+    helix to their orbits. Sets ``ellipse0``, ``cloud``, ``helix_radius``,
+    ``ply_wavenumber`` and each sample's ``untied``.
+    """
+    prepared = state.samples
+    ex0 = ey0 = 0.0
+    for rnd in range(2):
+        cloud = []
+        for p in prepared:
+            if rnd:
+                p.ply = reassign_plies(p.fibers, p.helix, ex0, ey0)
+                p.helix = fit_orbits(p.fibers, p.ply, p.helix)
+            p.untied = untie(p.fibers, p.helix, p.ply, p.axis.length)
+            half = 0.5 * p.axis.length
+            pts, _ = plane_crossings(p.untied.curves, -half, half, state.options.planes)
+            cloud.append(pts[:, :2])
+        cloud = np.concatenate(cloud)
+        if len(cloud) < 10:
+            raise FitError("no yarn found: hardly any fiber crosses the yarn's cross-sections")
+        ex0, ey0 = 2.0 * cloud.std(axis=0)
+    state.ellipse0, state.cloud = (ex0, ey0), cloud
+    state.helix_radius = float(np.average([p.helix.radius for p in prepared], weights=state.lengths))
+    state.ply_wavenumber = float(np.average([p.helix.wavenumber for p in prepared], weights=state.lengths))
+    state.report["plies"]["ply_radius_refitted"] = [p.helix.ply_radius for p in prepared]
+
+
+# -- classify ------------------------------------------------------------------------------
+
+def classify_stage(state: FitState, step: Step) -> None:
+    """Stage ``classify``: regular, flyaway and alien curves by d_min and d_max, per ply (Eq. 6).
+
+    Radii are measured in the provisional ellipse's metric. Sets each
+    sample's ``radius`` and ``classes``.
+    """
+    ex0, ey0 = state.ellipse0
+    for p in state.samples:
+        p.radius = radii(p.untied.curves, ex0, ey0)
+        p.classes = classify(p.untied.curves, p.ply, p.radius, state.plies, state.options.c_min,
+                             state.options.c_max)
+
+
+# -- migration -----------------------------------------------------------------------------
+
+def _ellipse_xy(curves: Curves, ex: float, ey: float) -> tuple[np.ndarray, np.ndarray]:
+    """Every vertex's (X/e_X, Y/e_Y): the ply ellipse made a unit circle."""
     return curves.points[:, 0] / ex, curves.points[:, 1] / ey
+
+
+def migration_stage(state: FitState, step: Step) -> None:
+    """Stage ``migration``: the fiber twist (Eq. 2) and migration (Eqs. 3, 7-8), loops included.
+
+    The regular curves, less the hairs under the threshold, give the twist
+    q (:func:`~core.fit.migration.fit_twist`); the curves spanning a quarter
+    of a fiber turn and winding with it then enter the grid fit of Eqs. 7-8
+    (:func:`~core.fit.migration.fit_migration`) and its refit with a loop
+    bump per migration hump (:func:`~core.fit.migration.refit_with_loops`).
+    Sets ``fiber_wavenumber``, ``twist_rms``, ``regular``, ``regular_xy``,
+    ``coverage``, ``migration``, ``kept``, ``humps`` and each sample's
+    ``whole_hairs``.
+    """
+    options, prepared = state.options, state.samples
+    ex0, ey0 = state.ellipse0
+    regular = []
+    for p in prepared:
+        p.whole_hairs = short_hairs(p.untied.curves, p.radius) & (p.classes.label == REGULAR)
+        use = (p.classes.label == REGULAR) & ~p.whole_hairs & (z_extent(p.untied.curves) > 0)
+        regular.append(p.untied.curves.select(use))
+    pooled = Curves.concat(regular)
+    k_fib, _, _ = fit_twist(pooled, *_ellipse_xy(pooled, ex0, ey0))
+    if k_fib == 0.0:
+        raise FitError("the regular fibers show no twist inside their plies")
+    min_span = 0.25 * abs(2.0 * np.pi / k_fib)
+    regular = [c.select(z_extent(c) >= min_span) for c in regular]
+    # each curve's sample length: its share of it makes the density stage count a broken fiber
+    # once, and the loops of a broken piece ramp down to the sample's ends
+    sample_length = np.concatenate([np.full(len(c), p.axis.length) for c, p in zip(regular, prepared)])
+    reg = Curves.concat(regular)
+    if len(reg) < options.min_fibers:
+        raise FitError(f"too few regular fibers to fit migration: {len(reg)} span a quarter "
+                       f"of a fiber turn, at least {options.min_fibers} are needed")
+    x, y = _ellipse_xy(reg, ex0, ey0)
+    k_fib, twist_rms, twisting = fit_twist(reg, x, y)
+    reg, sample_length = reg.select(twisting), sample_length[twisting]
+    state.coverage = np.minimum(z_extent(reg) / sample_length, 1.0)
+    x, y = _ellipse_xy(reg, ex0, ey0)
+    mig, state.kept = fit_migration(reg, x, y, k_fib)
+    state.migration, state.humps = refit_with_loops(reg, x, y, k_fib, mig, half_length=0.5 * sample_length)
+    state.fiber_wavenumber, state.twist_rms = k_fib, twist_rms
+    state.regular, state.regular_xy = reg, (x, y)
+
+
+# -- density -------------------------------------------------------------------------------
+
+def density_stage(state: FitState, step: Step) -> None:
+    """Stage ``density``: epsilon, beta of Eqs. 9-10 and the scale of the fitted radii R_i.
+
+    Each curve weighs its share of its sample's length. The scale lambda
+    turns the provisional ellipse into the final one: (e_X, e_Y) =
+    lambda (e_X0, e_Y0). Sets ``density``, ``ellipse`` and ``balanced``.
+    """
+    state.density = fit_density(state.migration.radius, weights=state.coverage)
+    ex0, ey0 = state.ellipse0
+    ex, ey = ex0 * state.density.scale, ey0 * state.density.scale
+    state.ellipse = (ex, ey)
+    state.balanced = float(np.sqrt(ex * ey))
+
+
+# -- flyaways ------------------------------------------------------------------------------
+
+def _sample_flyaways(state: FitState, p: SampleFit) -> tuple[FlyawayFit, float]:
+    """One sample's hairs and loops (Sec. 5.2), and the summed z spans of its non-hair fibers."""
+    scale = state.density.scale
+    ex, ey = state.ellipse
+    cur = p.untied.curves
+    r = p.radius / scale
+    label = p.classes.label
+    threshold = p.classes.flyaway_threshold / scale
+    sel = (label == FLYAWAY) | p.whole_hairs
+    fly = cur.select(sel)
+    fly = Curves(fly.points / np.array([ex, ey, 1.0]), fly.offsets)
+    r_fly = np.concatenate([r[cur.offsets[i]:cur.offsets[i + 1]] for i in np.flatnonzero(sel)]) \
+        if sel.any() else np.empty(0)
+    half = 0.5 * p.axis.length
+    found = fit_flyaways(fly, r_fly, threshold, p.ply[sel], state.balanced, (-half, half),
+                         whole_hairs=p.whole_hairs[sel], wavenumber=state.fiber_wavenumber)
+    extent = spans(cur, (-half, half))
+    return found, float(extent[label != ALIEN].sum()) - found.hair_extent
+
+
+def flyaway_stage(state: FitState, step: Step) -> None:
+    """Stage ``flyaways``: rho_loop, rho_hair and the flyaway shapes (Sec. 5.2, Eq. 11), and m.
+
+    The flyaway curves of Eq. 6 and the hairs under the threshold are split
+    into hairs and loops (Fig. 14, :func:`~core.fit.flyaways.fit_flyaways`);
+    the migration humps the loop model lifted are loops on regular fibers.
+    m counts the z spans of the non-hair, non-alien curves (Sec. 4.2's
+    L_total / (L_ply K)). The loops too small to lift their hump visibly
+    are added by the share of them the fitted yarn draws
+    (:func:`~core.fit.flyaways.detectable_share`). Sets ``flyaways``,
+    ``hairs``, ``loops``, ``fibers_per_ply``, ``regular_loops``,
+    ``flyaway_fields``, ``loop_share`` and ``params``.
+    """
+    hairs = loops = 0
+    parts = []
+    extent_sum = 0.0
+    for p in state.samples:
+        found, extent = _sample_flyaways(state, p)
+        parts.append(found)
+        hairs += found.hairs
+        loops += found.loops
+        extent_sum += extent
+    total = state.total_length
+    state.fibers_per_ply = fiber_count(extent_sum, total, state.plies)
+    x, y = state.regular_xy
+    reg_loops = lifted_humps(state.humps, np.hypot(x, y) / state.density.scale, state.balanced)
+    parts.append(FlyawayFit(hairs=0, loops=len(reg_loops), hair_tips=[], loop_peaks=reg_loops,
+                            slopes_z=[], slopes_theta=[], hair_extent=0.0))
+    loops += len(reg_loops)
+    state.flyaways, state.hairs, state.loops, state.regular_loops = parts, hairs, loops, reg_loops
+    state.flyaway_fields = flyaway_params(parts, total, state.plies, state.balanced)
+    # lifted humps count only the loops that lift their hump by MIN_GAIN: add the share unseen
+    if reg_loops:
+        state.loop_share = detectable_share(yarn_params(state), min(float(state.lengths.mean()), 2.0))
+    state.params = yarn_params(state)
+
+
+# -- validate ------------------------------------------------------------------------------
+
+def validate_stage(state: FitState, step: Step) -> None:
+    """Stage ``validate``: the per-stage report and, unless turned off, the regenerated yarn's check.
+
+    See :func:`core.fit.report.stage_report` and :func:`core.fit.report.validate`.
+    """
+    options = state.options
+    state.report.update(fit_report.stage_report(
+        prepared=state.samples, cloud=state.cloud, ellipse0=state.ellipse0, scale=state.density.scale,
+        twist_rms=state.twist_rms, migration=state.migration, kept=state.kept, density=state.density,
+        flyaways=state.flyaways, hairs=state.hairs, loops=state.loops, options=options))
+    state.report["flyaways"]["detectable_loop_share"] = state.loop_share
+    if options.validate_fit:
+        state.report["validation"] = fit_report.validate(state.params, state.samples, state.total_length,
+                                                         options)
+
+
+_STAGES: tuple[tuple[str, Callable[[FitState, Step], None]], ...] = (
+    ("axis", axis_stage), ("plies", ply_stage), ("untie", untie_stage), ("classify", classify_stage),
+    ("migration", migration_stage), ("density", density_stage), ("flyaways", flyaway_stage),
+    ("validate", validate_stage))
