@@ -41,6 +41,18 @@ class YarnAxis:
     tilt: float
 
     def to_frame(self, points: np.ndarray) -> np.ndarray:
+        """World points in the axis frame: ``rotation @ (p - origin)``.
+
+        Parameters
+        ----------
+        points : ndarray, shape (n, 3)
+            World coordinates.
+
+        Returns
+        -------
+        ndarray, shape (n, 3)
+            The same points with z along the yarn, centred on its middle.
+        """
         return (np.asarray(points, dtype=np.float64) - self.origin) @ self.rotation.T
 
 
@@ -74,6 +86,11 @@ def fit_axis(fibers: Curves, slabs: int = 64, iterations: int = 3) -> YarnAxis:
         Number of slabs across the yarn whose centroids the axis line is fitted to.
     iterations : int
         Rounds of (set dust aside, refit the line).
+
+    Returns
+    -------
+    YarnAxis
+        The axis line, its frame, the yarn's length along it and the curves kept.
 
     Raises
     ------
@@ -133,5 +150,18 @@ def fit_axis(fibers: Curves, slabs: int = 64, iterations: int = 3) -> YarnAxis:
 
 
 def to_axis_frame(curves: Curves, axis: YarnAxis) -> Curves:
-    """The same curves in the axis frame (z along the yarn, centred on its middle)."""
+    """The same curves in the axis frame (z along the yarn, centred on its middle).
+
+    Parameters
+    ----------
+    curves : Curves
+        Curves in world coordinates.
+    axis : YarnAxis
+        The frame (:func:`fit_axis`).
+
+    Returns
+    -------
+    Curves
+        The curves' points moved into the frame; offsets and labels unchanged.
+    """
     return Curves(axis.to_frame(curves.points), curves.offsets, curves.closed, curves.ply, curves.kind)

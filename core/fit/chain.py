@@ -75,11 +75,34 @@ def _miss(p: np.ndarray, t: np.ndarray, q: np.ndarray) -> np.ndarray:
 def join_pieces(curves: Curves, max_gap: float = 4.0, tolerance: float = 0.5,
                 max_angle: float = 25.0, ambiguity: float = 2.0, reach: int = 3,
                 apart: Callable[[np.ndarray], np.ndarray] | None = None) -> ChainResult:
-    """Join curve ends that continue each other (see the module notes); lengths in vertex spacings.
+    """Join curve ends that continue each other (see the module notes).
 
-    ``apart(points)`` (an ``(N, 3)`` array of gap midpoints -> bool per row), if given, marks
-    where no join may be made. Curves are reoriented as needed inside a chain; per-curve
-    labels are dropped.
+    Curves are reoriented as needed inside a chain; per-curve labels are
+    dropped. Lengths are in median vertex spacings.
+
+    Parameters
+    ----------
+    curves : Curves
+        The curves, any order and direction.
+    max_gap : float
+        Longest gap joined, in vertex spacings.
+    tolerance : float
+        Largest lateral miss of either end's extrapolation, in vertex spacings.
+    max_angle : float
+        Largest angle, degrees, between the gap and either end tangent.
+    ambiguity : float
+        An end is left alone when a second candidate misses by less than this
+        many times the best.
+    reach : int
+        Vertices back from an end over which its tangent is taken.
+    apart : callable, optional
+        ``apart(points)``, an ``(N, 3)`` array of gap midpoints to a bool per
+        row, marks where no join may be made.
+
+    Returns
+    -------
+    ChainResult
+        The joined curves, the number of joins and the input curves in each.
     """
     n = len(curves)
     if n < 2 or curves.n_points < 4:

@@ -31,12 +31,32 @@ class Classes:
     flyaway_threshold: np.ndarray
 
     def counts(self) -> dict[str, int]:
+        """How many curves fall in each class.
+
+        Returns
+        -------
+        dict of str to int
+            Counts under the keys ``regular``, ``flyaway`` and ``alien``.
+        """
         return {name: int(np.sum(self.label == v))
                 for name, v in (("regular", REGULAR), ("flyaway", FLYAWAY), ("alien", ALIEN))}
 
 
 def radii(curves: Curves, ex: float, ey: float) -> np.ndarray:
-    """Normalised distance of every vertex from its ply centre, ``||(X/e_X, Y/e_Y)||``."""
+    """Normalised distance of every vertex from its ply centre, ``||(X/e_X, Y/e_Y)||``.
+
+    Parameters
+    ----------
+    curves : Curves
+        Untied curves, (X, Y, z) in their ply's frame.
+    ex, ey : float
+        The ply ellipse's semi-axes e_X, e_Y.
+
+    Returns
+    -------
+    ndarray
+        One radius per vertex; 1 on the ellipse.
+    """
     return np.hypot(curves.points[:, 0] / ex, curves.points[:, 1] / ey)
 
 
@@ -74,13 +94,31 @@ def _threshold(v: np.ndarray, w: np.ndarray, c: float, rounds: int = 30) -> floa
 
 def classify(curves: Curves, ply: np.ndarray, r: np.ndarray, plies: int,
              c_min: float = 2.0, c_max: float = 2.0) -> Classes:
-    """Eq. 6 for every ply separately; ``r`` holds the normalised radius of every vertex.
+    """Eq. 6 for every ply separately: regular, flyaway and alien curves.
 
     See :func:`_threshold` for how mu and sigma are taken. A curve is only
     alien when its closest vertex also lies beyond the flyaway threshold:
     Eq. 6's d_min rule alone, on fibers broken into pieces, would throw away
     every piece that runs along the ply's rim (its d_min is near 1), while
     dust lies well outside the ply.
+
+    Parameters
+    ----------
+    curves : Curves
+        Untied curves, (X, Y, z) in their ply's frame.
+    ply : ndarray of int
+        Each curve's ply.
+    r : ndarray
+        The normalised radius of every vertex (:func:`radii`).
+    plies : int
+        K.
+    c_min, c_max : float
+        Eq. 6's constants for the alien (d_min) and flyaway (d_max) thresholds.
+
+    Returns
+    -------
+    Classes
+        Per-curve labels, d_min, d_max and each ply's two thresholds.
     """
     z = curves.points[:, 2]
     n = len(curves)

@@ -166,8 +166,22 @@ def _merge(curves: Curves, owner: np.ndarray, share: float, reach: float,
 
 
 def tilt(curves: Curves, degrees: float, azimuth: float) -> Curves:
-    """Curves rotated by ``degrees`` about the horizontal axis at angle ``azimuth`` (radians) from x,
-    through the origin: a yarn lying at that angle to the scanner's z axis."""
+    """Curves rotated about a horizontal axis through the origin (a yarn tilted in the scanner).
+
+    Parameters
+    ----------
+    curves : Curves
+        The curves.
+    degrees : float
+        The rotation angle, degrees.
+    azimuth : float
+        The horizontal rotation axis's angle from x, radians.
+
+    Returns
+    -------
+    Curves
+        The rotated curves.
+    """
     if degrees == 0 or len(curves) == 0:
         return curves
     a, u = np.radians(degrees), np.array([np.cos(azimuth), np.sin(azimuth), 0.0])
@@ -241,6 +255,8 @@ def degrade(fibers: Curves, seed: int = 0, *, piece_length: float = 0.3, jitter:
         Share of pieces traced on into the nearest piece start within
         ``merge_reach`` vertex spacings of their end, end to end, as one curve
         (another fiber's piece, mostly: a tracing error).
+    merge_reach : float
+        How far (vertex spacings) a merged piece reaches for the next start.
     tilt_degrees, tilt_azimuth : float
         The whole scan rotated by this angle (degrees) about the horizontal
         axis at ``tilt_azimuth`` (radians) from x (:func:`tilt`).
@@ -330,6 +346,11 @@ def tracked_ply_centers(params: YarnParams, z_range: tuple[float, float], seed: 
         radians ahead in its turn.
     tilt_degrees, tilt_azimuth : float
         The same tilt as the fibers' (:func:`tilt`).
+
+    Returns
+    -------
+    Curves
+        One polyline per ply, in ply order, labelled with its ply.
     """
     if not 0 <= shorter_by < 1:
         raise ValueError("shorter_by must be in [0, 1)")
@@ -368,11 +389,41 @@ class Damage:
     phase_bias: float = 0.0
 
     def fibers(self, fibers: Curves, seed: int) -> Curves:
+        """``fibers`` degraded with this setting (:func:`degrade`).
+
+        Parameters
+        ----------
+        fibers : Curves
+            Clean fibers along the z axis.
+        seed : int
+            Seed of every random choice.
+
+        Returns
+        -------
+        Curves
+            Pieces and dust.
+        """
         keys = ("piece_length", "piece_shape", "piece_spread", "jitter", "resample", "dust", "drop",
                 "merge", "tilt_degrees", "tilt_azimuth")
         return degrade(fibers, seed, **{k: v for k, v in asdict(self).items() if k in keys})
 
     def centres(self, params: YarnParams, z_range: tuple[float, float], seed: int) -> Curves:
+        """Tracked ply centres with this setting's noise, biases and tilt (:func:`tracked_ply_centers`).
+
+        Parameters
+        ----------
+        params : YarnParams
+            The yarn the fibers were generated from.
+        z_range : tuple of float
+            z extent of the fibers.
+        seed : int
+            Random seed.
+
+        Returns
+        -------
+        Curves
+            One polyline per ply.
+        """
         return tracked_ply_centers(params, z_range, seed, noise=self.centre_noise,
                                    radial_bias=self.radial_bias, phase_bias=self.phase_bias,
                                    tilt_degrees=self.tilt_degrees, tilt_azimuth=self.tilt_azimuth)
@@ -387,6 +438,16 @@ def damage_family(seed: int) -> Damage:
     into another; a tilt of 0-5 degrees in any direction; ply centres with
     noise of 2-15 % of the ply-centre distance, reported up to 5 % too far
     out or in and up to 0.05 rad ahead or behind.
+
+    Parameters
+    ----------
+    seed : int
+        Selects the setting.
+
+    Returns
+    -------
+    Damage
+        The setting.
     """
     g = np.random.default_rng([seed, 7])
     return Damage(piece_length=float(np.exp(g.uniform(np.log(0.1), np.log(1.0)))),

@@ -22,10 +22,9 @@ with a relative Gaussian error of the radii, ``R_obs = lambda R (1 + delta)``,
 the error is depends on the yarn: round trips put the migration fit's R_i
 within 2-3 % of the drawn ones where loops sit on the migration humps, and
 within 1 % on yarns without migration, where a fixed 3 % softens the edge
-too much (round trip seed 11 without migration: KS 0.095; 0.019 with the
-error integrated over).
-So the error is not fixed but integrated over, 1, 2 and 3 %, with the other
-unknowns (see :func:`fit_density`).
+too much (docs/fitting.md, density). So the error is not fixed but
+integrated over, 1, 2 and 3 %, with the other unknowns (see
+:func:`fit_density`).
 """
 
 from __future__ import annotations
@@ -58,12 +57,39 @@ def _q(eps: float, beta: float) -> float:
 
 
 def radial_pdf(R: np.ndarray, eps: float, beta: float) -> np.ndarray:
-    """Eq. 9 normalised: the density of a fiber's base radius, 2 R p(R) / q."""
+    """Eq. 9 normalised: the density of a fiber's base radius, 2 R p(R) / q.
+
+    Parameters
+    ----------
+    R : ndarray
+        Radii on [0, 1].
+    eps, beta : float
+        Eq. 1's epsilon and beta.
+
+    Returns
+    -------
+    ndarray
+        The density at each ``R``.
+    """
     R = np.asarray(R, dtype=np.float64)
     return np.where((R >= 0) & (R <= 1), 2.0 * R * _p(R, eps, beta) / _q(eps, beta), 0.0)
 
 
 def radial_cdf(R: np.ndarray, eps: float, beta: float) -> np.ndarray:
+    """The distribution function of Eq. 9's radial density (trapezoid rule on 2001 nodes).
+
+    Parameters
+    ----------
+    R : ndarray
+        Radii on [0, 1].
+    eps, beta : float
+        Eq. 1's epsilon and beta.
+
+    Returns
+    -------
+    ndarray
+        The probability of a radius at most ``R``.
+    """
     grid = np.linspace(0.0, 1.0, 2001)
     pdf = radial_pdf(grid, eps, beta)
     cdf = np.concatenate([[0.0], np.cumsum(0.5 * (pdf[1:] + pdf[:-1]) * np.diff(grid))])
@@ -71,7 +97,18 @@ def radial_cdf(R: np.ndarray, eps: float, beta: float) -> np.ndarray:
 
 
 def kolmogorov_distance(a: tuple[float, float], b: tuple[float, float]) -> float:
-    """Largest gap between the radial distributions (Eq. 9) of two (eps, beta) pairs."""
+    """Largest gap between the radial distributions (Eq. 9) of two (eps, beta) pairs.
+
+    Parameters
+    ----------
+    a, b : tuple of float
+        Two (epsilon, beta) pairs.
+
+    Returns
+    -------
+    float
+        The Kolmogorov distance between the two distributions.
+    """
     grid = np.linspace(0.0, 1.0, 2001)
     return float(np.max(np.abs(radial_cdf(grid, *a) - radial_cdf(grid, *b))))
 
@@ -231,22 +268,37 @@ def fit_density(radii: np.ndarray, fit_scale: bool = True, outliers: float = 0.0
     determine (eps, beta, lambda) one by one: the likelihood is nearly flat
     along a ridge where a smaller scale and a flatter profile (or a larger
     scale and a steeper one) fit equally well, and its maximum jumps along
-    the ridge with a fiber or two (cotton2's 108 exact radii, exact-radius
-    likelihood: lambda 0.97, KS 0.118 and lambda 1.00, KS 0.068 are 0.4 nats
-    apart). So the estimate is the posterior's, not the maximum's. The
-    likelihood is evaluated on a grid of (eps, beta) pairs, of scales
-    (0.95-1.3 x the radii's 95th percentile, in steps of 1.25 %) and of the
-    radius errors ``noises`` (see the module notes: the measured radii carry
-    1-3 % depending on loops and migration), all with uniform weights. The
-    estimate's scale is the posterior mean of lambda, and its (eps, beta)
-    the pair whose distribution lies nearest (largest CDF gap) to the
-    posterior mean of the distributions. The likelihood mixes in a small
-    uniform share ``outliers`` (over ``[0, max R]``), so a fiber given to the
-    wrong ply cannot set the scale on its own. ``weights`` (one per radius,
-    default 1) weigh each radius's log-likelihood as its share of one draw
-    of R, so they sum to the number of fibers the radii stand for: the
-    pipeline gives each curve its share of the sample's length, and the
-    pieces of one broken fiber count as one draw between them.
+    the ridge with a fiber or two. So the estimate is the posterior's, not
+    the maximum's. The likelihood is evaluated on a grid of (eps, beta)
+    pairs, of scales (0.95-1.3 x the radii's 95th percentile, in steps of
+    1.25 %) and of the radius errors ``noises`` (see the module notes: the
+    measured radii carry 1-3 % depending on loops and migration), all with
+    uniform weights. The estimate's scale is the posterior mean of lambda,
+    and its (eps, beta) the pair whose distribution lies nearest (largest CDF
+    gap) to the posterior mean of the distributions.
+
+    Parameters
+    ----------
+    radii : ndarray
+        The fibers' fitted base radii R_i.
+    fit_scale : bool
+        Estimate the scale lambda too; otherwise the radii are taken as scaled.
+    outliers : float
+        A uniform share (over ``[0, max R]``) mixed into the likelihood, so a
+        fiber given to the wrong ply cannot set the scale on its own.
+    noises : tuple of float
+        The relative radius errors the likelihood is integrated over.
+    weights : ndarray, optional
+        One per radius (default 1): each radius's log-likelihood weighs as its
+        share of one draw of R, so they sum to the number of fibers the radii
+        stand for. The pipeline gives each curve its share of the sample's
+        length, and the pieces of one broken fiber count as one draw between them.
+
+    Returns
+    -------
+    DensityFit
+        epsilon, beta, the scale, the likelihood, the spread and the most
+        probable radius error.
     """
     R = np.asarray(radii, dtype=np.float64)
     W = np.ones_like(R) if weights is None else np.asarray(weights, dtype=np.float64)

@@ -90,9 +90,7 @@ def _winds_with_ply(p: np.ndarray, r: np.ndarray, inner: float, wavenumber: floa
     (``inner``: the least radius of that curve inward of the piece, its own
     first radius for a whole curve): hairs are drawn from the centre
     (docs/model.md, step 5), and the long, slowly turning ones wind like a fiber
-    (round trip seed 17 without loops: 20 such hairs were taken for loops;
-    degraded, 5 more whose outer part was cut off at the threshold), while a
-    fiber's own radius stays at R_i m above 0.1 but for about 1 % of the
+    (docs/fitting.md, flyaways), while a fiber's own radius stays at R_i m above 0.1 but for about 1 % of the
     fibers (Eq. 9's 2 R p(R)).
     """
     if wavenumber == 0.0 or len(p) < 3 or np.ptp(p[:, 2]) <= 0 or inner < root:
@@ -201,18 +199,42 @@ def fit_flyaways(curves: Curves, r: np.ndarray, threshold: np.ndarray, ply: np.n
                  wavenumber: float = 0.0, margin: float = 0.015, dip: float = 0.08) -> FlyawayFit:
     """Split the flyaway ``curves`` into hairs and loops and fit Sec. 5.2's statistics.
 
-    ``r`` is the normalised radius of every vertex of ``curves``, ``threshold``
-    the flyaway threshold of each ply (normalised), ``balanced`` the ply's
-    ``b``; densities are counts per unit length per ply. A loop is an
-    excursion above the threshold between the hair cuts, but not one within
-    two vertices of a cut, nor one from which the radius does not fall more
-    than ``dip`` (relative) under the threshold before the cut: where a
-    jittered hair crosses the threshold its radius can dip below and back
-    above it, and the vertices left above next to the cut are not a loop
-    (round trip seed 17, degraded, drawn without loops: 38 such "loops"
-    within two vertices; 11 more a few vertices further on, 1-4 % under the
-    threshold in between), while a loop comes back down to its
-    fiber's radius, at or under the ply edge, 10 % or more under the threshold.
+    A loop is an excursion above the threshold between the hair cuts, but
+    not one within two vertices of a cut, nor one from which the radius does
+    not fall more than ``dip`` (relative) under the threshold before the cut:
+    where a jittered hair crosses the threshold its radius can dip below and
+    back above it, and the vertices left above next to the cut are not a
+    loop, while a loop comes back down to its fiber's radius, at or under
+    the ply edge, 10 % or more under the threshold.
+
+    Parameters
+    ----------
+    curves : Curves
+        The flyaway curves, untied, in the balanced frame (X/e_X, Y/e_Y, z).
+    r : ndarray
+        The normalised radius of every vertex of ``curves``.
+    threshold : ndarray
+        The flyaway threshold of each ply (normalised).
+    ply : ndarray of int
+        Each curve's ply.
+    balanced : float
+        The ply's b = sqrt(e_X e_Y); radii in cm are normalised ones times b.
+    z_range : tuple of float
+        The sample's (z_start, z_end).
+    whole_hairs : ndarray of bool, optional
+        Curves known to be hairs whole (:func:`short_hairs`).
+    wavenumber : float
+        The fiber twist q; a piece winding with it is a loop fragment.
+    margin : float
+        A hair tip this close to the sample's end is cut by it (censored).
+    dip : float
+        See above.
+
+    Returns
+    -------
+    FlyawayFit
+        Hair and loop counts, hair tips and slopes, loop peaks (cm) and the
+        summed z span of the hairs.
     """
     tips, loops, slopes_z, slopes_phi = [], [], [], []
     hair_pieces, fragments = [], []
@@ -283,9 +305,23 @@ def short_hairs(curves: Curves, r: np.ndarray, rise: float = 0.5, root: float = 
     A generated hair runs straight out from its ply centre; when its tip is
     short of Eq. 6's threshold the paper's split misses it, and the hair
     count and the mean tip radius come out biased (only long hairs seen).
-    A curve that starts within ``root`` of the centre and whose radius rises
-    by at least ``rise`` (normalised) from one end to the other is such a
-    hair: regular fibers keep their radius within the migration range.
+    Regular fibers keep their radius within the migration range.
+
+    Parameters
+    ----------
+    curves : Curves
+        Untied curves.
+    r : ndarray
+        The normalised radius of every vertex.
+    rise : float
+        A hair's radius rises by at least this much from one end to the other.
+    root : float
+        A hair starts within this radius of the centre.
+
+    Returns
+    -------
+    ndarray of bool
+        One per curve.
     """
     a, b = curves.offsets[:-1], curves.offsets[1:] - 1
     ok = curves.counts >= 2
@@ -303,12 +339,26 @@ def lifted_humps(humps: LoopHumps, r: np.ndarray, balanced: float, min_gain: flo
     on fibers near the edge stay under Eq. 6's flyaway threshold and the
     paper's split (Fig. 14) never sees them. The migration fit models them
     (:func:`core.fit.migration.fit_loop_humps`): every migration hump gets a
-    loop gain ``g``. A hump lifted by ``g >= min_gain`` is a loop (about 90 % of
-    generated loops lift their hump by more than 17 %: their peak is drawn
-    near the ply edge, far above most fibers' own radius; smaller fitted
-    gains are the leftovers of fibers the helix does not quite follow; the
-    fit admits bumps from 0.15 and counts them from 0.17), and
-    its peak is the hump's largest radius ``r`` (normalised), times ``balanced``.
+    loop gain ``g``. A hump lifted by ``g >= min_gain`` is a loop: loop peaks
+    are drawn near the ply edge, far above most fibers' own radius, while
+    smaller fitted gains are the leftovers of fibers the helix does not
+    quite follow (the fit admits bumps from 0.15 and counts them from 0.17).
+
+    Parameters
+    ----------
+    humps : LoopHumps
+        The migration fit with a loop bump per hump.
+    r : ndarray
+        The normalised radius of every vertex of the fitted curves.
+    balanced : float
+        b = sqrt(e_X e_Y).
+    min_gain : float
+        The least gain counted as a loop.
+
+    Returns
+    -------
+    list of float
+        One peak per loop: its hump's largest radius times ``balanced``.
     """
     lifted = humps.gain >= min_gain
     if not lifted.any():
@@ -325,11 +375,11 @@ def detectable_share(params: YarnParams, length: float, min_gain: float = MIN_GA
     :func:`lifted_humps` sees only those: a loop's gain ``r1 / r_k - 1`` is
     small where its fiber already runs near the drawn peak (docs/model.md, step 4),
     and such a bump cannot be told from the fiber's own radius. The share
-    depends on the yarn (10 % of cotton1's loops lift by less, 17 % of
-    silk2's), so it is taken from the generator's loop step on the fitted
-    parameters (mean over ``seeds`` plans of a sample of ``length``; the
-    pipeline plans at most 2 cm, as the share does not depend on the length),
-    and the counted humps are divided by it. 1 when the fitted yarn draws no loops.
+    depends on the yarn (docs/fitting.md, flyaways), so it is taken from
+    the generator's loop step on the fitted parameters (mean over ``seeds``
+    plans of a sample of ``length``; the pipeline plans at most 2 cm, as the
+    share does not depend on the length), and the counted humps are divided
+    by it. 1 when the fitted yarn draws no loops.
     """
     gains = np.concatenate([plan_yarn(params, Sample(length=length), seed=s).loops.gain
                             for s in range(1, seeds + 1)])
@@ -341,6 +391,22 @@ def flyaway_params(parts: list[FlyawayFit], total_length: float, plies: int, bal
 
     Densities are counts over the total length times K; the hair spans are
     the measured slopes times the mean tip radius (see the module notes).
+
+    Parameters
+    ----------
+    parts : list of FlyawayFit
+        What each sample (and the loops on regular fibers) showed.
+    total_length : float
+        The samples' summed length.
+    plies : int
+        K.
+    balanced : float
+        b, the fallback peak and tip radius when none was seen.
+
+    Returns
+    -------
+    dict
+        ``loop_density``, ``hair_density`` and the five Normal shape fields.
     """
     tips = [t for p in parts for t in p.hair_tips]
     peaks = [v for p in parts for v in p.loop_peaks]

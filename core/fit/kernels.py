@@ -31,13 +31,59 @@ _LAUNCH = threading.Lock()
 
 
 def grid_errors(offsets, w, r, theta, s, r_mins, phases):
-    """Per (R_min, fiber) the error, phase index and R_i of the best phase (:func:`_grid_errors`)."""
+    """Per (R_min, fiber) the error, phase index and R_i of the best phase (:func:`_grid_errors`).
+
+    Parameters
+    ----------
+    offsets : ndarray of int
+        The curves' vertex offsets (:attr:`Curves.offsets`).
+    w : ndarray
+        Every vertex's weight.
+    r : ndarray
+        Every vertex's normalised radius.
+    theta : ndarray
+        Every vertex's fiber angle ``|k| z``.
+    s : float
+        The migration frequency.
+    r_mins : ndarray
+        The R_min of the grid.
+    phases : ndarray
+        The phases theta_i0 of the grid.
+
+    Returns
+    -------
+    error, phase, radius : ndarray, each (len(r_mins), fibers)
+        The least error, the index of its phase and the R_i there.
+    """
     with _LAUNCH:
         return _grid_errors(offsets, w, r, theta, float(s), r_mins, phases)
 
 
 def humps_nnls(A, a, B, C, b, first, count, min_gain, separable, iterations):
-    """(R_i, c_j) of the loop model's non-negative least squares (:func:`_humps_nnls`)."""
+    """(R_i, c_j) of the loop model's non-negative least squares (:func:`_humps_nnls`).
+
+    Parameters
+    ----------
+    A, a : ndarray
+        Per (phase, fiber) task ``t``, the normal equation ``A R + sum_j B_j c_j = a``.
+    B, C, b : ndarray
+        Per hump ``j``, the normal equation ``B_j R + C_j c_j = b_j``.
+    first, count : ndarray of int
+        Each task's humps are ``first[t]:first[t] + count[t]``.
+    min_gain : float
+        Humps below ``min_gain R_i`` are dropped and R_i solved again.
+    separable : float
+        A fiber whose R_i keeps less than this share of its weight loses all its humps.
+    iterations : int
+        Newton iterations.
+
+    Returns
+    -------
+    R : ndarray
+        R_i per task.
+    c : ndarray
+        c_j per hump.
+    """
     with _LAUNCH:
         return _humps_nnls(A, a, B, C, b, first, count, float(min_gain), float(separable), int(iterations))
 
@@ -173,7 +219,36 @@ def _humps_nnls(A, a, B, C, b, first, count, min_gain, separable, iterations):  
 
 
 def hump_sums(offsets, w, r, theta, lo, hi, s, phases, first, low, humps):
-    """The per-fiber and per-hump sums of the loop model at every phase (:func:`_hump_sums`)."""
+    """The per-fiber and per-hump sums of the loop model at every phase (:func:`_hump_sums`).
+
+    Parameters
+    ----------
+    offsets : ndarray of int
+        The curves' vertex offsets.
+    w, r, theta : ndarray
+        Every vertex's weight, normalised radius and fiber angle ``|k| z``.
+    lo, hi : ndarray
+        Every fiber's ``theta`` where its loops' ramps end.
+    s : float
+        The migration frequency.
+    phases : ndarray
+        The phases of the grid.
+    first, low : ndarray of int
+        Per (phase, fiber), its first hump slot and its lowest hump index.
+    humps : int
+        The number of hump slots.
+
+    Returns
+    -------
+    fiber : ndarray, shape (5, phases, fibers)
+        Per-fiber sums.
+    hump : ndarray, shape (8, humps)
+        Per-hump sums.
+    peak : ndarray
+        Each hump's largest ``r``.
+    whole : ndarray of bool
+        Whether the fiber has vertices on both sides of each hump's centre.
+    """
     with _LAUNCH:
         return _hump_sums(offsets, w, r, theta, lo, hi, float(s), phases, first, low, int(humps))
 
@@ -249,13 +324,55 @@ def _hump_sums(offsets, w, r, theta, lo, hi, s, phases, first, low, humps):  # p
 
 
 def orbit_sums(offsets, z, w, turn, vertex, k, q):
-    """Per-fiber sums of the orbit model at ``(k, q)`` (:func:`_orbit_sums`)."""
+    """Per-fiber sums of the orbit model at ``(k, q)`` (:func:`_orbit_sums`).
+
+    Parameters
+    ----------
+    offsets : ndarray of int
+        The curves' vertex offsets.
+    z : ndarray
+        Every vertex's height.
+    w : ndarray of complex
+        Every vertex's x + i y.
+    turn : ndarray of complex
+        Every vertex's ply turn ``e^{2 pi i j / K}``.
+    vertex : ndarray
+        Every vertex's weight.
+    k, q : float
+        The ply and fiber wavenumbers.
+
+    Returns
+    -------
+    ndarray of complex, shape (fibers, 21)
+        The sums of :meth:`core.fit.orbits._Orbits.solve`.
+    """
     with _LAUNCH:
         return _orbit_sums(offsets, z, w, turn, vertex, float(k), float(q))
 
 
 def orbit_residual(offsets, z, w, turn, vertex, k, q, x, beta):
-    """Every vertex's residual and every fiber's weighted squared residual (:func:`_orbit_residual`)."""
+    """Every vertex's residual and every fiber's weighted squared residual (:func:`_orbit_residual`).
+
+    Parameters
+    ----------
+    offsets : ndarray of int
+        The curves' vertex offsets.
+    z, w, turn, vertex : ndarray
+        As for :func:`orbit_sums`.
+    k, q : float
+        The ply and fiber wavenumbers.
+    x : ndarray of complex
+        The global unknowns (axis line and helix).
+    beta : ndarray of complex, shape (fibers, 2)
+        Every fiber's orbit terms.
+
+    Returns
+    -------
+    residual : ndarray
+        ``|w - model|`` at every vertex.
+    per_fiber : ndarray
+        The weighted sum of squared residuals of every fiber.
+    """
     with _LAUNCH:
         return _orbit_residual(offsets, z, w, turn, vertex, float(k), float(q), x, beta)
 
@@ -325,7 +442,22 @@ def _orbit_residual(offsets, z, w, turn, vertex, k, q, x, beta):  # pragma: no c
 
 
 def turned_means(offsets, points, k):
-    """Every curve's mean of ``(x + i y) e^{-i k z}`` (:func:`_turned_means`)."""
+    """Every curve's mean of ``(x + i y) e^{-i k z}`` (:func:`_turned_means`).
+
+    Parameters
+    ----------
+    offsets : ndarray of int
+        The curves' vertex offsets.
+    points : ndarray, shape (n, 3)
+        The vertices.
+    k : float
+        The wavenumber of the turning frame.
+
+    Returns
+    -------
+    ndarray of complex
+        One mean per curve.
+    """
     with _LAUNCH:
         return _turned_means(offsets, points, float(k))
 

@@ -39,7 +39,18 @@ __all__ = ["MigrationFit", "LoopHumps", "HumpSums", "hump_sums", "fit_twist", "f
 
 
 def vertex_weights(curves: Curves) -> np.ndarray:
-    """Trapezoid weights of every vertex for an integral over z along its curve."""
+    """Trapezoid weights of every vertex for an integral over z along its curve.
+
+    Parameters
+    ----------
+    curves : Curves
+        Curves, z along the yarn.
+
+    Returns
+    -------
+    ndarray
+        One weight per vertex; a curve's weights sum to its summed |dz|.
+    """
     z = curves.points[:, 2]
     seg = curves.segment_ids()
     d = np.abs(np.diff(z)) * (seg[1:] == seg[:-1])
@@ -62,11 +73,31 @@ def _unwrapped(curves: Curves, x: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 
 def fit_twist(curves: Curves, x: np.ndarray, y: np.ndarray) -> tuple[float, float, np.ndarray]:
-    """(k, rms, twisting) with ``k = 2 pi / alpha`` the pooled angular slope of the fibers (Eq. 2).
+    """The pooled angular slope of the fibers inside their plies, ``k = 2 pi / alpha`` (Eq. 2).
 
-    ``twisting`` marks the curves whose own slope is within 50 % of ``k``:
-    curves that do not wind with the ply (hairs, strays) are left out of
-    the pooled slope, and the pipeline leaves them out of Eqs. 7-8 too.
+    Curves that do not wind with the ply (hairs, strays) are left out of the
+    pooled slope, and the pipeline leaves them out of Eqs. 7-8 too.
+
+    Parameters
+    ----------
+    curves : Curves
+        Untied regular curves.
+    x, y : ndarray
+        Every vertex's (X/e_X, Y/e_Y).
+
+    Returns
+    -------
+    k : float
+        The fiber wavenumber, radians per unit length.
+    rms : float
+        RMS residual of the angles about the pooled slope, radians.
+    twisting : ndarray of bool
+        The curves whose own slope is within 50 % of ``k``.
+
+    Raises
+    ------
+    FitError
+        When the curves are too short to measure a slope.
     """
     seg = curves.segment_ids()
     n = len(curves)
@@ -113,7 +144,20 @@ class MigrationFit:
         return float(self.error.sum())
 
     def model_radius(self, curves: Curves, k: float) -> np.ndarray:
-        """The fitted radius ``R_i m(z)`` (Eq. 3) at every vertex of ``curves``."""
+        """The fitted radius ``R_i m(z)`` (Eq. 3) at every vertex of ``curves``.
+
+        Parameters
+        ----------
+        curves : Curves
+            The curves the fit was made on.
+        k : float
+            The fiber wavenumber.
+
+        Returns
+        -------
+        ndarray
+            One radius per vertex.
+        """
         seg = curves.segment_ids()
         c0, c1 = 0.5 * (self.r_max + self.r_min), 0.5 * (self.r_max - self.r_min)
         theta = abs(k) * curves.points[:, 2]
@@ -131,7 +175,25 @@ def fit_migration(curves: Curves, x: np.ndarray, y: np.ndarray, k: float,
     ``outlier_ratio`` times the fitted ``R_i m(z)`` (the generator's own
     perturbation stays within 1.125) are dropped and the grid refitted.
 
-    Returns the fit and the boolean mask of vertices kept.
+    Parameters
+    ----------
+    curves : Curves
+        Untied regular curves.
+    x, y : ndarray
+        Every vertex's (X/e_X, Y/e_Y).
+    k : float
+        The fiber wavenumber (:func:`fit_twist`).
+    rounds : int
+        Grid fits, each without the outliers of the one before.
+    outlier_ratio : float
+        See above.
+
+    Returns
+    -------
+    fit : MigrationFit
+        R_min, R_max, s, every R_i and theta_i0, and the grid's error surface.
+    kept : ndarray of bool
+        The vertices kept.
     """
     w = vertex_weights(curves)
     keep = np.ones(len(w), bool)
@@ -256,8 +318,8 @@ def _loop_ramp(psi: np.ndarray, to_lo: np.ndarray, to_hi: np.ndarray) -> tuple[n
     fiber ends before the hump's minimum, the ramp starts at the fiber's end
     instead: ``cos(pi/2 |d| / w)`` with ``w`` the distance from the maximum to
     that end. ``to_lo``, ``to_hi`` are every vertex's distance in ``psi`` to
-    its fiber's ends. On a slow migration (silk1: a 4.6 cm period on a 1 cm
-    sample) every loop is such a truncated one, and a ramp that ran on past
+    its fiber's ends. On a migration period several times the sample's length
+    every loop is such a truncated one, and a ramp that ran on past
     the ends would read it as a larger R_i.
     """
     j = _hump_index(psi)
@@ -274,9 +336,29 @@ def _hump_index(psi: np.ndarray) -> np.ndarray:
 
 def hump_sums(curves: Curves, r: np.ndarray, w: np.ndarray, theta: np.ndarray, s: float,
               phases: int = 64, ends: tuple[np.ndarray, np.ndarray] | None = None) -> HumpSums:
-    """The sums of :func:`fit_loop_humps` for every phase of a grid of ``phases`` (see :class:`HumpSums`).
+    """The sums of :func:`fit_loop_humps` for every phase of a grid (see :class:`HumpSums`).
 
-    ``ends`` are every curve's ``theta`` where its fiber ends (default: the curves' own ends).
+    Parameters
+    ----------
+    curves : Curves
+        Untied regular curves.
+    r : ndarray
+        Every vertex's normalised radius.
+    w : ndarray
+        Every vertex's weight (:func:`vertex_weights`).
+    theta : ndarray
+        Every vertex's fiber angle ``|k| z``.
+    s : float
+        The migration frequency.
+    phases : int
+        Phases theta_i0 of the grid.
+    ends : tuple of ndarray, optional
+        Every curve's ``theta`` where its fiber ends (default: the curves' own ends).
+
+    Returns
+    -------
+    HumpSums
+        Per-phase, per-hump weighted sums, free of R_min.
     """
     seg = curves.segment_ids()
     n = len(curves)
@@ -371,10 +453,41 @@ def fit_loop_humps(curves: Curves, r: np.ndarray, w: np.ndarray, theta: np.ndarr
     whose centre the fiber covers and whose largest radius reaches
     ``min_peak`` may carry a loop: the generator lifts interior maxima, and
     it draws loop peaks around the ply edge, so a bump well inside the ply is
-    the generator's perturbation, not a loop. ``sums`` (:func:`hump_sums` for
-    this ``s`` and ``phases``) lets a scan over R_min reuse the sums over the
-    vertices; ``ends`` (every curve's ``theta`` where its fiber ends, default
-    its own ends) is where the loops' ramps stop.
+    the generator's perturbation, not a loop.
+
+    Parameters
+    ----------
+    curves : Curves
+        Untied regular curves.
+    r : ndarray
+        Every vertex's normalised radius.
+    w : ndarray
+        Every vertex's weight (:func:`vertex_weights`).
+    theta : ndarray
+        Every vertex's fiber angle ``|k| z``.
+    r_min : float
+        Eq. 3's R_min (R_max = 1).
+    s : float
+        The migration frequency.
+    min_peak : float
+        See above.
+    min_gain : float
+        The least gain a bump may carry.
+    phases : int
+        Phases theta_i0 of the grid.
+    iterations : int
+        Newton iterations of each fiber's piecewise quadratic in R_i.
+    sums : HumpSums, optional
+        :func:`hump_sums` for this ``s`` and ``phases``, so that a scan over
+        R_min reuses the sums over the vertices.
+    ends : tuple of ndarray, optional
+        Every curve's ``theta`` where its fiber ends (default: its own ends),
+        where the loops' ramps stop.
+
+    Returns
+    -------
+    LoopHumps
+        Every fiber's R_i, theta_i0 and error, and every vertex's hump and gain.
     """
     sums = hump_sums(curves, r, w, theta, s, phases, ends) if sums is None else sums
     return _humps_at(curves, theta, s, sums, r_min, min_peak, min_gain, iterations)
@@ -407,30 +520,59 @@ def refit_with_loops(curves: Curves, x: np.ndarray, y: np.ndarray, k: float, fit
     but at least ``edge_floor`` times the 95th percentile of the vertex radii:
     otherwise, near R_min = 1, a bump on every hump can stand in for the whole
     migration while the R_i and the edge shrink with it), and a bump lifts its
-    hump by at least ``min_gain``: loop peaks are drawn
-    around the ply edge and far above most fibers' own radius, and without
-    these bounds every hump takes a small bump and the bumps stand in for
-    migration. The scan's error is that of the ``trim`` share of the fibers
-    the model fits best (least trimmed squares): a fiber whose loop the
-    model does not explain (a bump its hump's bounds shut out at this R_min,
-    a loop off its hump's centre) has many times the error of the others and
-    is let in and out by those bounds as R_min moves, which made the full
-    sum jump by up to 20 % between neighbouring R_min and its minimum land
-    by chance (rayon4 made by our generator, seed 1: R_min 0.874 from the
-    full sum, 0.794 from the trimmed one, true 0.80). Trimming more (10-20 %)
-    finds R_min closer still, but then also lets go of looped fibers whose
-    R_i the density needs explained (degraded round trip 6: e_Y +10 %). At
-    the optimum, vertices above ``outlier_ratio`` times the loop
-    model (pieces of loops it does not explain) are dropped and the R_i
-    refitted; those R_i go to the density stage.
+    hump by at least ``min_gain``: loop peaks are drawn around the ply edge and
+    far above most fibers' own radius, and without these bounds every hump
+    takes a small bump and the bumps stand in for migration. The scan's error
+    is that of the ``trim`` share of the fibers the model fits best (least
+    trimmed squares): a fiber whose loop the model does not explain (a bump
+    its hump's bounds shut out at this R_min, a loop off its hump's centre)
+    has many times the error of the others and is let in and out by those
+    bounds as R_min moves, so the full sum jumps between neighbouring R_min
+    (docs/fitting.md, migration). At the optimum, vertices above
+    ``outlier_ratio`` times the loop model (pieces of loops it does not
+    explain) are dropped and the R_i refitted; those R_i go to the density
+    stage.
 
     Where ``fit.s`` is its grid's floor (a migration too slow to time), half
     of it is scanned too: every hump centred on a fiber then reaches past both
     its ends, as the generator's loops do on a slow migration (silk1), whose
-    ramps run from the fiber's ends to its maximum. ``half_length`` (one value
-    or one per curve) is the sample's half-length: a curve ending inside the
-    sample is a broken piece, and its loops' ramps run on to the sample's
-    ends; without it the curves' own ends are taken.
+    ramps run from the fiber's ends to its maximum.
+
+    Parameters
+    ----------
+    curves : Curves
+        Untied regular curves.
+    x, y : ndarray
+        Every vertex's (X/e_X, Y/e_Y).
+    k : float
+        The fiber wavenumber.
+    fit : MigrationFit
+        The grid fit of Eqs. 7-8 (:func:`fit_migration`).
+    min_peak, min_gain : float
+        The bounds on the humps that may carry a loop (see above).
+    step : float
+        The coarse R_min step of the scan (refined in quarter steps).
+    s_range : float
+        The relative range of s scanned.
+    s_steps : int
+        How many values of s are scanned.
+    outlier_ratio : float
+        See above.
+    edge_floor : float
+        See above.
+    trim : float
+        The share of the fibers whose error the scan sums.
+    half_length : float or ndarray, optional
+        The sample's half-length (one value or one per curve): a curve ending
+        inside the sample is a broken piece, and its loops' ramps run on to
+        the sample's ends; without it the curves' own ends are taken.
+
+    Returns
+    -------
+    fit : MigrationFit
+        R_min, s and the R_i of the loop model (the grid fields as in ``fit``).
+    humps : LoopHumps
+        The loop model at the optimum.
     """
     r = np.hypot(x, y)
     w = vertex_weights(curves)

@@ -130,10 +130,27 @@ def fit_orbits(fibers: Curves, ply: np.ndarray, helix: PlyHelix, rounds: int = 2
     the curves whose mean squared residual exceeds ``outlier`` squared times
     the median (hairs, strays) and the vertices whose residual exceeds
     ``outlier`` times the median (the lifted stretches of loops) are left
-    out of the next. Where the
-    fibers cannot carry the fit (too few, untwisted, a singular system, or a
-    result that moves rho by half or turns the twist round) ``helix`` is
-    returned as it came.
+    out of the next.
+
+    Parameters
+    ----------
+    fibers : Curves
+        Curves in the axis frame.
+    ply : ndarray of int
+        Each curve's ply.
+    helix : PlyHelix
+        The first estimate.
+    rounds : int
+        Fits, each leaving out the outliers of the one before.
+    outlier : float
+        The outlier factor (see above).
+
+    Returns
+    -------
+    PlyHelix
+        The refitted helix, with its axis line. Where the fibers cannot carry
+        the fit (too few, untwisted, a singular system, or a result that moves
+        rho by half or turns the twist round) ``helix`` as it came.
     """
     try:
         refined = _refit(fibers, ply, helix, rounds, outlier)

@@ -65,27 +65,92 @@ class PlyHelix:
         return 2.0 * np.pi / self.wavenumber if self.wavenumber != 0.0 else np.inf
 
     def angle(self, z: np.ndarray, ply: np.ndarray | int) -> np.ndarray:
+        """The angle of ply ``ply``'s centre at heights ``z``: k z + theta_1 + 2 pi i / K (Eq. 4).
+
+        Parameters
+        ----------
+        z : ndarray
+            Heights along the axis.
+        ply : ndarray of int or int
+            Ply indices, broadcast against ``z``.
+
+        Returns
+        -------
+        ndarray
+            Angles, radians.
+        """
         return self.wavenumber * np.asarray(z) + self.phase + 2.0 * np.pi * np.asarray(ply) / self.plies
 
     def axis_at(self, z: np.ndarray) -> np.ndarray:
-        """(x, y) of the yarn axis at heights ``z``, shape ``z.shape + (2,)``."""
+        """(x, y) of the yarn axis at heights ``z``.
+
+        Parameters
+        ----------
+        z : ndarray
+            Heights along the axis frame's z.
+
+        Returns
+        -------
+        ndarray, shape ``z.shape + (2,)``
+            The fitted axis line's points.
+        """
         x0, y0, dx, dy = self.axis
         z = np.asarray(z, dtype=np.float64)
         return np.stack([x0 + dx * z, y0 + dy * z], axis=-1)
 
     def centered(self, points: np.ndarray) -> np.ndarray:
-        """Axis-frame ``points`` with (x, y) measured from the fitted axis line."""
+        """Axis-frame ``points`` with (x, y) measured from the fitted axis line.
+
+        Parameters
+        ----------
+        points : ndarray, shape (n, 3)
+            Points in the axis frame.
+
+        Returns
+        -------
+        ndarray, shape (n, 3)
+            A copy with the axis line's (x, y) at each z subtracted.
+        """
         out = np.array(points, dtype=np.float64)
         out[:, :2] -= self.axis_at(out[:, 2])
         return out
 
     def centers(self, z: np.ndarray, ply: np.ndarray | int) -> np.ndarray:
+        """(x, y) of ply ``ply``'s centre at heights ``z`` (Eq. 4 about the fitted axis line).
+
+        Parameters
+        ----------
+        z : ndarray
+            Heights along the axis.
+        ply : ndarray of int or int
+            Ply indices, broadcast against ``z``.
+
+        Returns
+        -------
+        ndarray, shape ``z.shape + (2,)``
+            The ply-centre points.
+        """
         a = self.angle(z, ply)
         return self.axis_at(z) + self.radius * np.stack([np.cos(a), np.sin(a)], axis=-1)
 
 
 def turning_frame(points: np.ndarray, wavenumber: float, phase: float = 0.0) -> np.ndarray:
-    """(x, y) of axis-frame points in the frame turning with the plies (angle k z + phase)."""
+    """(x, y) of axis-frame points in the frame turning with the plies (angle k z + phase).
+
+    Parameters
+    ----------
+    points : ndarray, shape (n, 3)
+        Points in the axis frame.
+    wavenumber : float
+        k, radians per unit length.
+    phase : float
+        The frame's angle at z = 0.
+
+    Returns
+    -------
+    ndarray, shape (n, 2)
+        The points' (x, y) turned back by k z + phase.
+    """
     a = -(wavenumber * points[:, 2] + phase)
     c, s = np.cos(a), np.sin(a)
     return np.stack([c * points[:, 0] - s * points[:, 1], s * points[:, 0] + c * points[:, 1]], axis=1)
@@ -164,11 +229,7 @@ def _candidates(points: np.ndarray, length: float, harmonics: range, per_harmoni
 
     The ply wavenumber is one, whichever K-fold pattern shows it, and a yarn
     whose plies overlap at the axis can show it far more clearly at a
-    multiple of K than at K itself: on cotton2 made by our generator (seed 1),
-    the true wavenumber is not among the 3-fold periodogram's twelve highest
-    peaks, while it is the 6-fold one's third; searched at its own peaks only,
-    K = 3 scored 0.25 at a wrong wavenumber, under K = 6's 0.49 at the true one
-    (0.44 there), and the yarn was fitted with 6 plies. So every trial K
+    multiple of K than at K itself (docs/fitting.md, plies). So every trial K
     scores the peaks of all the harmonics, nearly equal ones (within a
     quarter of the finest grid step) taken once.
     """
@@ -240,9 +301,21 @@ def estimate_ply_count(fibers: Curves, length: float, max_plies: int = 6) -> tup
     cross-sections smear high harmonics), so when a divisor ``d`` of the best
     trial reaches 60 % of its strength, ``d`` is taken.
 
+    Parameters
+    ----------
+    fibers : Curves
+        Curves in the axis frame.
+    length : float
+        The sample's length along z.
+    max_plies : int
+        The largest K tried.
+
     Returns
     -------
-    (K, scores) with scores[K] the normalised peak strength of each trial.
+    K : int
+        The ply count.
+    scores : dict of int to float
+        The normalised peak strength of each trial K.
     """
     fibers, length = _central(fibers, length)
     pts = fibers.points
@@ -271,6 +344,18 @@ def assign_plies(fibers: Curves, helix: PlyHelix) -> np.ndarray:
 
     Fibers stay in one ply, so whole curves are assigned; the mean squared
     distance to a ply's centre line is least for the ply a fiber winds around.
+
+    Parameters
+    ----------
+    fibers : Curves
+        Curves in the axis frame.
+    helix : PlyHelix
+        The ply-centre helix.
+
+    Returns
+    -------
+    ndarray of int
+        Each curve's ply.
     """
     K = helix.plies
     xy = turning_frame(helix.centered(fibers.points), helix.wavenumber, helix.phase)
@@ -304,9 +389,24 @@ def _centroid_curves(fibers: Curves, ply: np.ndarray, K: int, length: float, sla
 def estimate_ply_centers(fibers: Curves, length: float, plies: int) -> tuple[Curves, np.ndarray, PlyHelix]:
     """Ply-centre polylines estimated from axis-frame fibers, with the ply of every fiber.
 
-    Returns ``(centres, ply_of_curve, helix)``: per-slab centroids of each
-    ply's fibers (one curve per ply, usable like tracked centres), the ply
-    index of every input curve, and the helix fitted to those centres.
+    Parameters
+    ----------
+    fibers : Curves
+        Curves in the axis frame.
+    length : float
+        The sample's length along z.
+    plies : int
+        K.
+
+    Returns
+    -------
+    centres : Curves
+        Per-slab centroids of each ply's fibers, one curve per ply, usable like
+        tracked centres.
+    ply_of_curve : ndarray of int
+        The ply index of every input curve.
+    helix : PlyHelix
+        The helix fitted to those centres (Eq. 5).
     """
     window, wlen = _central(fibers, length)
     pts = window.points
@@ -347,6 +447,29 @@ def fit_ply_helix(centers: Curves, plies: int, wavenumber_guess: float | None = 
     The curves may be in any order and direction and shorter than the yarn;
     each is matched to the ply index its phase in the turning frame implies.
     The integral over z is a trapezoid sum over each curve's vertices.
+
+    Parameters
+    ----------
+    centers : Curves
+        The ply-centre polylines, in the axis frame.
+    plies : int
+        K.
+    wavenumber_guess : float, optional
+        A starting k; by default the length-weighted median of the curves' own
+        angular slopes.
+    phase_guess : float, optional
+        The phase the curves' ply indices are counted from; by default the
+        first curve's.
+
+    Returns
+    -------
+    PlyHelix
+        rho, k, theta_1 and the RMS distance between fitted and given centres.
+
+    Raises
+    ------
+    FitError
+        When the number of curves is not ``plies`` or they do not extend along z.
     """
     curves = [c for c in centers if len(c) >= 2]
     if len(curves) != plies:

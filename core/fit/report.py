@@ -36,7 +36,38 @@ def _r(v: float) -> float:
 
 def stage_report(*, prepared, cloud, ellipse0, scale, twist_rms, migration, kept, density, flyaways,
                  hairs, loops, options) -> dict:
-    """JSON-ready diagnostics of every stage (see the module notes)."""
+    """JSON-ready diagnostics of every stage (see the module notes).
+
+    Parameters
+    ----------
+    prepared : list of SampleFit
+        The samples as the stages left them (:mod:`core.fit.state`).
+    cloud : ndarray, shape (n, 2)
+        The stacked cross-section (Fig. 7).
+    ellipse0 : tuple of float
+        The provisional (e_X, e_Y), 2 sigma of ``cloud``.
+    scale : float
+        The density stage's scale of the radii.
+    twist_rms : float
+        RMS residual of the fiber twist fit, radians.
+    migration : MigrationFit
+        The grid fit of Eqs. 7-8.
+    kept : ndarray of bool
+        The vertices the migration fit kept.
+    density : DensityFit
+        The fit of Eqs. 9-10.
+    flyaways : list of FlyawayFit
+        What each sample's flyaways showed.
+    hairs, loops : int
+        Hairs and loops counted.
+    options : FitOptions
+        The fit's settings (``report_points``).
+
+    Returns
+    -------
+    dict
+        One entry per stage: ``untie``, ``classify``, ``migration``, ``density``, ``flyaways``.
+    """
     d_min = np.concatenate([p.classes.d_min for p in prepared]) / scale
     d_max = np.concatenate([p.classes.d_max for p in prepared]) / scale
     labels = np.concatenate([p.classes.label for p in prepared])
@@ -76,7 +107,20 @@ def stage_report(*, prepared, cloud, ellipse0, scale, twist_rms, migration, kept
 
 
 def radial_profile(points: np.ndarray, r_max: float) -> np.ndarray:
-    """Fraction of vertices per radial bin of the distance from the yarn axis, out to ``r_max``."""
+    """Fraction of vertices per radial bin of the distance from the yarn axis, out to ``r_max``.
+
+    Parameters
+    ----------
+    points : ndarray, shape (n, 3)
+        Vertices, z along the yarn axis.
+    r_max : float
+        The outer edge of the last bin.
+
+    Returns
+    -------
+    ndarray
+        The share of the vertices in each of the equal bins.
+    """
     r = np.hypot(points[:, 0], points[:, 1])
     h, _ = np.histogram(r, bins=_PROFILE_BINS, range=(0.0, r_max))
     return h / max(len(r), 1)
@@ -92,9 +136,26 @@ def validate(params, prepared, total_length: float, options) -> dict:
     """Regenerate from ``params`` and compare with the measurement.
 
     Compared: the radial vertex-density profile about the yarn axis (its
-    total-variation distance), bounding radius and radius quantiles, and
-    the flyaway statistics the fit recovers when run again on the
-    regenerated yarn is left to the tests (it would double the cost).
+    total-variation distance), bounding radius and radius quantiles.
+    Fitting the regenerated yarn again is left to the tests (it would
+    double the cost).
+
+    Parameters
+    ----------
+    params : YarnParams
+        The fitted parameters.
+    prepared : list of SampleFit
+        The measured samples in their axis frames.
+    total_length : float
+        The samples' summed length.
+    options : FitOptions
+        The fit's settings (``validation_seed``).
+
+    Returns
+    -------
+    dict
+        Measured and regenerated radius statistics and profiles, their
+        total-variation distance and the bounding radii's ratio.
     """
     try:
         from core.generate import generate
@@ -118,7 +179,20 @@ def validate(params, prepared, total_length: float, options) -> dict:
 
 
 def write_plots(report: dict, directory: str | Path) -> list[Path]:
-    """PNG figures of the report: Fig. 7 and 8 analogues, the migration surface, and the fit check."""
+    """PNG figures of the report: Fig. 7 and 8 analogues, the migration surface, and the fit check.
+
+    Parameters
+    ----------
+    report : dict
+        A fit's report (:attr:`FitResult.report`).
+    directory : str or Path
+        Where the figures go; created if missing.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
     import matplotlib
 
     matplotlib.use("Agg")

@@ -36,7 +36,24 @@ class UntiedPlies:
 
 
 def untie(fibers: Curves, helix: PlyHelix, ply: np.ndarray, length: float) -> UntiedPlies:
-    """The axis-frame ``fibers`` of plies ``ply`` (one per curve) in their plies' frames."""
+    """The axis-frame ``fibers`` in their plies' frames (Sec. 4.2, Fig. 6).
+
+    Parameters
+    ----------
+    fibers : Curves
+        Curves in the axis frame.
+    helix : PlyHelix
+        The ply-centre helix (Eq. 4).
+    ply : ndarray of int
+        Each curve's ply.
+    length : float
+        The sample's length along z.
+
+    Returns
+    -------
+    UntiedPlies
+        The curves as (X, Y, z) about their ply's centre, with their plies.
+    """
     pts = helix.centered(fibers.points)
     pidx = np.asarray(ply)[fibers.segment_ids()]
     a = -helix.angle(pts[:, 2], pidx)
@@ -54,6 +71,20 @@ def reassign_plies(fibers: Curves, helix: PlyHelix, ex: float, ey: float) -> np.
     and four plies), the plain distance to the ply centre gives fibers on the
     far side of a flat ply to its neighbour; measured in the ellipse's own
     metric they go back to the ply they wind around.
+
+    Parameters
+    ----------
+    fibers : Curves
+        Curves in the axis frame.
+    helix : PlyHelix
+        The ply-centre helix (Eq. 4).
+    ex, ey : float
+        The ply ellipse's semi-axes e_X, e_Y.
+
+    Returns
+    -------
+    ndarray of int
+        Each curve's ply.
     """
     seg = fibers.segment_ids()
     n = np.maximum(fibers.counts, 1)
@@ -67,8 +98,21 @@ def reassign_plies(fibers: Curves, helix: PlyHelix, ex: float, ey: float) -> np.
 def plane_crossings(curves: Curves, lo: float, hi: float, planes: int) -> tuple[np.ndarray, np.ndarray]:
     """Where the curves cross ``planes`` planes ``z = const`` spread over ``[lo, hi]``.
 
-    Returns ``(points, curve)``: the ``(n, 3)`` crossing points (linear
-    interpolation along each segment) and the index of the curve of each.
+    Parameters
+    ----------
+    curves : Curves
+        Curves, z along the yarn.
+    lo, hi : float
+        The z range the planes are spread over.
+    planes : int
+        How many planes.
+
+    Returns
+    -------
+    points : ndarray, shape (n, 3)
+        The crossing points (linear interpolation along each segment).
+    curve : ndarray of int
+        The index of the curve of each crossing.
     """
     pts = curves.points
     if len(pts) < 2:
@@ -95,7 +139,18 @@ def plane_crossings(curves: Curves, lo: float, hi: float, planes: int) -> tuple[
 
 
 def z_extent(curves: Curves) -> np.ndarray:
-    """Each curve's extent along z, max(z) - min(z)."""
+    """Each curve's extent along z, max(z) - min(z).
+
+    Parameters
+    ----------
+    curves : Curves
+        Curves, z along the yarn.
+
+    Returns
+    -------
+    ndarray
+        One extent per curve.
+    """
     out = np.zeros(len(curves))
     ok = curves.counts > 0
     z = curves.points[:, 2]
@@ -112,6 +167,18 @@ def spans(curves: Curves, z_range: tuple[float, float]) -> np.ndarray:
     was broken there and lost about a vertex. So each curve gets its extent
     plus half the median vertex spacing at an end on the sample's boundary
     and one spacing at an end inside it (where a piece broke off).
+
+    Parameters
+    ----------
+    curves : Curves
+        Curves, z along the yarn.
+    z_range : tuple of float
+        The sample's (z_start, z_end).
+
+    Returns
+    -------
+    ndarray
+        One span per curve.
     """
     ext = z_extent(curves)
     z = curves.points[:, 2]
@@ -136,5 +203,19 @@ def fiber_count(extent_sum: float, length: float, plies: int) -> int:
     a loop) spans the sample along z, and pieces of a broken fiber add up to
     its span, so the summed z extents (:func:`spans`) over ``length K``
     count fibers.
+
+    Parameters
+    ----------
+    extent_sum : float
+        The summed spans of the non-hair, non-alien curves.
+    length : float
+        The total sample length L.
+    plies : int
+        K.
+
+    Returns
+    -------
+    int
+        m, rounded to the nearest integer and at least 1.
     """
     return max(1, int(round(extent_sum / (length * plies))))
