@@ -53,6 +53,20 @@ class Curves:
     # -- construction -------------------------------------------------------------------
     @classmethod
     def from_list(cls, curves: Iterable[np.ndarray], **per_curve) -> Curves:
+        """Curves from one ``(k, 3)`` array per curve.
+
+        Parameters
+        ----------
+        curves : iterable of ndarray
+            The polylines, each reshaped to ``(k, 3)``.
+        **per_curve : ndarray
+            Per-curve arrays (``closed``, ``ply``, ``kind``).
+
+        Returns
+        -------
+        Curves
+            The curves in one flat buffer.
+        """
         arrays = [np.asarray(c, dtype=np.float64).reshape(-1, 3) for c in curves]
         counts = np.array([len(a) for a in arrays], dtype=np.int64)
         offsets = np.concatenate([[0], np.cumsum(counts)])
@@ -61,6 +75,18 @@ class Curves:
 
     @classmethod
     def concat(cls, parts: Sequence[Curves]) -> Curves:
+        """The curves of several sets, one after the other.
+
+        Parameters
+        ----------
+        parts : sequence of Curves
+            The sets; a per-curve array is kept only when every part has it.
+
+        Returns
+        -------
+        Curves
+            All their curves, in order.
+        """
         parts = list(parts)
         if not parts:
             return cls(np.empty((0, 3)), np.zeros(1, np.int64))
@@ -93,10 +119,28 @@ class Curves:
         return len(self.points)
 
     def is_closed(self) -> np.ndarray:
+        """Which curves are closed loops.
+
+        Returns
+        -------
+        ndarray of bool
+            One per curve; all False when ``closed`` is not set.
+        """
         return self.closed if self.closed is not None else np.zeros(len(self), bool)
 
     def select(self, mask_or_index: np.ndarray) -> Curves:
-        """The curves picked by a boolean mask or an index array, in that order."""
+        """The curves picked by a boolean mask or an index array, in that order.
+
+        Parameters
+        ----------
+        mask_or_index : ndarray
+            A boolean mask over the curves or an array of curve indices.
+
+        Returns
+        -------
+        Curves
+            The picked curves with their per-curve arrays.
+        """
         idx = np.arange(len(self))[mask_or_index]
         counts = self.counts[idx]
         offsets = np.concatenate([[0], np.cumsum(counts)])
@@ -106,7 +150,13 @@ class Curves:
         return Curves(self.points[take], offsets, **extra)
 
     def segment_ids(self) -> np.ndarray:
-        """For each point, the index of the curve it belongs to."""
+        """For each point, the index of the curve it belongs to.
+
+        Returns
+        -------
+        ndarray of int
+            One curve index per point.
+        """
         return np.repeat(np.arange(len(self)), self.counts)
 
 
@@ -135,14 +185,33 @@ class CurveStream:
         return len(self.counts)
 
     def collect(self) -> Curves:
-        """All of it in memory (for tests and small yarns)."""
+        """All of it in memory (for tests and small yarns).
+
+        Returns
+        -------
+        Curves
+            Every curve of the stream.
+        """
         blocks = list(self.chunks())
         pts = np.concatenate(blocks) if blocks else np.empty((0, 3))
         return Curves(pts, np.concatenate([[0], np.cumsum(self.counts)]), closed=self.closed)
 
 
 def stream_of(curves: Curves, max_points: int = 1 << 18) -> CurveStream:
-    """A :class:`CurveStream` over curves already in memory."""
+    """A :class:`CurveStream` over curves already in memory.
+
+    Parameters
+    ----------
+    curves : Curves
+        The curves.
+    max_points : int
+        The largest chunk, in points.
+
+    Returns
+    -------
+    CurveStream
+        A replayable stream of the curves' points.
+    """
 
     def chunks() -> Iterator[np.ndarray]:
         for a in range(0, curves.n_points, max_points):

@@ -34,9 +34,15 @@ def evaluate(curves: Curves, curve_type: str, samples_per_segment: int = 8) -> C
     curves : Curves
         Control points; ``curves.closed`` marks loops.
     curve_type : {"PL", "C0", "BS"}
+        Polyline (returned unchanged), Catmull-Rom or uniform cubic B-spline.
     samples_per_segment : int
         Points evaluated per segment (at ``t = j / samples``); open curves also
         get the segment end of their last segment.
+
+    Returns
+    -------
+    Curves
+        The evaluated polylines.
     """
     if curve_type not in CURVE_TYPES:
         raise ValueError(f"curve type must be one of {CURVE_TYPES}, not {curve_type!r}")

@@ -48,7 +48,18 @@ _USD_OPTIONS = ("radius", "up_axis")
 
 
 def format_for_path(path) -> str | None:
-    """The format an output path names by its extension (``.gz`` ignored; ``.usd`` is crate USD), or None."""
+    """The format an output path names by its extension.
+
+    Parameters
+    ----------
+    path : str or Path
+        The output path; ``.gz`` is ignored, ``.usd`` is crate USD.
+
+    Returns
+    -------
+    str or None
+        One of :data:`FORMATS`, or None for an unknown extension.
+    """
     name = str(path).lower().removesuffix(".gz")
     if name.endswith((".usd", ".usdc")):
         return "usd"
@@ -96,7 +107,17 @@ def _yarn_index(yarn_ids, n_yarns: int) -> tuple[tuple[str, ...], np.ndarray]:
 def geometry_of(source, yarn_ids: str | Sequence[str] = "yarn") -> Geometry:
     """The :class:`Geometry` of a yarn plan, a textile plan or curves in memory.
 
-    ``yarn_ids`` is one id for all curves, or, for a textile, one per yarn centre curve.
+    Parameters
+    ----------
+    source : YarnPlan, TextilePlan or Curves
+        What to write.
+    yarn_ids : str or sequence of str
+        One id for all curves, or, for a textile, one per yarn centre curve.
+
+    Returns
+    -------
+    Geometry
+        Counts and per-curve labels, points on demand.
     """
     from core.generate import YarnPlan
     from core.textile.populate import TextilePlan
@@ -172,7 +193,13 @@ class GeometryFile:
             yield self.geometry.points(a, min(a + block, stop))
 
     def header(self) -> bytes:
-        """The bytes before the first vertex's."""
+        """The bytes before the first vertex's.
+
+        Returns
+        -------
+        bytes
+            The format's header.
+        """
         self._no_parts()
         return self._encoder().header()
 
@@ -182,6 +209,18 @@ class GeometryFile:
         ``header() + part(0, a) + part(a, b) + ... + part(z, n) + footer()`` is
         the whole file. Refused for USD (written whole) and where a closed
         curve that a format must repeat a point of straddles ``start``.
+
+        Parameters
+        ----------
+        start, stop : int
+            The vertex range, in file order.
+        block : int
+            Vertices encoded at a time.
+
+        Yields
+        ------
+        bytes
+            The range's bytes, a block at a time.
         """
         self._no_parts()
         enc = self._encoder()
@@ -192,12 +231,29 @@ class GeometryFile:
                 yield out
 
     def part_size(self, start: int, stop: int) -> int | None:
-        """The byte length of ``part(start, stop)``, or None where the format does not fix it."""
+        """The byte length of ``part(start, stop)``.
+
+        Parameters
+        ----------
+        start, stop : int
+            The vertex range.
+
+        Returns
+        -------
+        int or None
+            The length, or None where the format does not fix it.
+        """
         enc = None if self.is_usd else self._sizer
         return enc.body_size(start, stop) if hasattr(enc, "body_size") else None
 
     def footer(self) -> bytes:
-        """The bytes after the last vertex's."""
+        """The bytes after the last vertex's.
+
+        Returns
+        -------
+        bytes
+            The format's footer.
+        """
         self._no_parts()
         enc = self._encoder()
         _seek(enc.pieces, enc.pieces.total)
@@ -212,7 +268,20 @@ class GeometryFile:
 
     def chunks(self, progress: Callable[[int], None] | None = None,
                block: int = BLOCK_POINTS) -> Iterator[bytes]:
-        """The whole file's bytes, a block of vertices at a time; ``progress(k)`` after each block."""
+        """The whole file's bytes, a block of vertices at a time.
+
+        Parameters
+        ----------
+        progress : callable(int), optional
+            Called with each block's vertex count once it is done.
+        block : int
+            Vertices encoded at a time.
+
+        Yields
+        ------
+        bytes
+            The file, in order.
+        """
         if self.is_usd:
             yield from self._usd(progress, block)
             return
@@ -227,7 +296,20 @@ class GeometryFile:
         yield from enc.footer()
 
     def write(self, dest, progress: Callable[[int], None] | None = None) -> int:
-        """Write the file to a path ('.gz' compresses) or a binary file; return the bytes written."""
+        """Write the file to a path ('.gz' compresses) or a binary file.
+
+        Parameters
+        ----------
+        dest : str, Path or binary file
+            Where to write.
+        progress : callable(int), optional
+            Called with each block's vertex count once it is done.
+
+        Returns
+        -------
+        int
+            The bytes written.
+        """
         return formats._write_parts(dest, self.chunks(progress))
 
     def _usd(self, progress, block: int) -> Iterator[bytes]:
@@ -279,6 +361,11 @@ def export(source, fmt: str, *, yarn_ids: str | Sequence[str] = "yarn", **option
         written by USD.
     **options
         The format's writer options.
+
+    Returns
+    -------
+    GeometryFile
+        The file: size, media type, extension and bytes.
 
     Raises
     ------

@@ -37,6 +37,20 @@ def label_authors_order(curves: Curves, params: YarnParams, sample: Sample | Non
     Per ply: ``m`` regular fibers, then that ply's hairs; every ply has the
     same number of hairs. Regular fibers must all have the same vertex count
     (``sample.steps`` when a sample is given).
+
+    Parameters
+    ----------
+    curves : Curves
+        The curves of the authors' generator, in its output order.
+    params : YarnParams
+        The parameters they were generated from (K, m).
+    sample : Sample, optional
+        The sample they were generated for.
+
+    Returns
+    -------
+    Curves
+        The same curves, labelled.
     """
     k, m, total = params.plies, params.fibers_per_ply, len(curves)
     if total < k * m or (total - k * m) % k:
@@ -60,7 +74,22 @@ def _point_labels(curves: Curves) -> tuple[np.ndarray, np.ndarray]:
 
 
 def untwisted(points: np.ndarray, params: YarnParams, ply: int) -> np.ndarray:
-    """(u, v, z) of ``points`` in the untwisted frame of ``ply``: u tangent / e_X, v inward / e_Y."""
+    """(u, v, z) of ``points`` in the untwisted frame of ``ply``: u tangent / e_X, v inward / e_Y.
+
+    Parameters
+    ----------
+    points : ndarray, shape (n, 3)
+        Yarn-frame points.
+    params : YarnParams
+        The yarn (K, R_ply, alpha_ply, e_X, e_Y).
+    ply : int
+        The ply.
+
+    Returns
+    -------
+    ndarray, shape (n, 3)
+        The points in the ply's frame, in units of its ellipse.
+    """
     z = points[:, 2]
     om = -2.0 * math.pi * z / params.ply_pitch
     c, s = np.cos(om), np.sin(om)
@@ -76,7 +105,22 @@ def untwisted(points: np.ndarray, params: YarnParams, ply: int) -> np.ndarray:
 
 
 def radial_profile(curves: Curves, params: YarnParams, ply: int) -> np.ndarray:
-    """Ply-frame radii ``sqrt(u^2 + v^2)`` of every regular-fiber vertex of ``ply``."""
+    """Ply-frame radii ``sqrt(u^2 + v^2)`` of every regular-fiber vertex of ``ply``.
+
+    Parameters
+    ----------
+    curves : Curves
+        Labelled curves (``ply``, ``kind``).
+    params : YarnParams
+        The yarn.
+    ply : int
+        The ply.
+
+    Returns
+    -------
+    ndarray
+        One radius per vertex, in units of the ply ellipse.
+    """
     pply, pkind = _point_labels(curves)
     sel = (pply == ply) & (pkind == REGULAR)
     uvz = untwisted(curves.points[sel], params, ply)
@@ -87,6 +131,18 @@ def bounding_radius(curves: Curves, with_flyaways: bool = True) -> float:
     """Largest distance of a vertex from the yarn axis; hairs left out when ``with_flyaways`` is false.
 
     Loops are regular fibers pulled out, so they count in both.
+
+    Parameters
+    ----------
+    curves : Curves
+        Labelled curves.
+    with_flyaways : bool
+        Count the hairs.
+
+    Returns
+    -------
+    float
+        The radius; 0 for no vertices.
     """
     pts = curves.points
     if not with_flyaways:
@@ -96,7 +152,18 @@ def bounding_radius(curves: Curves, with_flyaways: bool = True) -> float:
 
 
 def hair_count(curves: Curves) -> np.ndarray:
-    """Number of hair curves of each ply."""
+    """Number of hair curves of each ply.
+
+    Parameters
+    ----------
+    curves : Curves
+        Labelled curves.
+
+    Returns
+    -------
+    ndarray of int
+        One count per ply.
+    """
     sel = curves.kind == HAIR
     return np.bincount(curves.ply[sel], minlength=int(curves.ply.max()) + 1 if len(curves) else 0)
 
@@ -109,12 +176,34 @@ def _arc_lengths(curves: Curves) -> np.ndarray:
 
 
 def hair_lengths(curves: Curves) -> np.ndarray:
-    """Polyline length of every hair."""
+    """Polyline length of every hair.
+
+    Parameters
+    ----------
+    curves : Curves
+        Labelled curves.
+
+    Returns
+    -------
+    ndarray
+        One length per hair curve.
+    """
     return _arc_lengths(curves)[curves.kind == HAIR]
 
 
 def vertex_spacing(curves: Curves) -> float:
-    """Mean distance between consecutive vertices of the regular fibers."""
+    """Mean distance between consecutive vertices of the regular fibers.
+
+    Parameters
+    ----------
+    curves : Curves
+        Labelled curves.
+
+    Returns
+    -------
+    float
+        The mean spacing.
+    """
     sel = curves.kind == REGULAR
     lengths = _arc_lengths(curves)[sel]
     return float(lengths.sum() / np.maximum(curves.counts[sel] - 1, 0).sum())
@@ -125,6 +214,20 @@ def loop_count(curves: Curves, params: YarnParams, envelope: float = REGULAR_ENV
 
     An excursion is a maximal run of consecutive vertices of one fiber whose
     ply-frame radius exceeds ``envelope`` (in units of the ply ellipse).
+
+    Parameters
+    ----------
+    curves : Curves
+        Labelled curves.
+    params : YarnParams
+        The yarn.
+    envelope : float
+        The envelope's radius.
+
+    Returns
+    -------
+    int
+        The number of excursions.
     """
     total = 0
     for ply in range(params.plies):
@@ -149,8 +252,20 @@ def measured_ply_pitch(curves: Curves, params: YarnParams) -> float:
 
     Regular-fiber vertices of each ply are binned in z-slices of the mean
     vertex spacing along z; the angle of each slice's centroid about the yarn
-    axis is unwrapped and fitted linearly against z. Returns 2 pi / slope,
-    the slopes of the plies averaged.
+    axis is unwrapped and fitted linearly against z; the slopes of the plies
+    are averaged.
+
+    Parameters
+    ----------
+    curves : Curves
+        Labelled curves.
+    params : YarnParams
+        The yarn (K).
+
+    Returns
+    -------
+    float
+        2 pi / slope.
     """
     pply, pkind = _point_labels(curves)
     slopes = []
@@ -172,7 +287,19 @@ def measured_fiber_pitch(curves: Curves, params: YarnParams) -> float:
     """Fiber twist pitch alpha (signed) inside the plies, measured from the geometry (Eq. 2).
 
     Each regular fiber's angle in its untwisted ply frame is unwrapped along
-    the fiber and fitted linearly against z; returns 2 pi / (median slope).
+    the fiber and fitted linearly against z.
+
+    Parameters
+    ----------
+    curves : Curves
+        Labelled curves.
+    params : YarnParams
+        The yarn.
+
+    Returns
+    -------
+    float
+        2 pi / (median slope).
     """
     slopes = []
     for ply in range(params.plies):

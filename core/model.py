@@ -181,14 +181,49 @@ class YarnParams(BaseModel):
         return math.sqrt(self.ellipse_x * self.ellipse_y)
 
     def to_json(self, indent: int | None = 2) -> str:
+        """The parameters as JSON.
+
+        Parameters
+        ----------
+        indent : int or None
+            Indentation; None for one line.
+
+        Returns
+        -------
+        str
+            The JSON text.
+        """
         return self.model_dump_json(indent=indent)
 
     @classmethod
     def from_json(cls, text: str | bytes) -> YarnParams:
+        """Parameters read from JSON, validated.
+
+        Parameters
+        ----------
+        text : str or bytes
+            The JSON text of one parameter set.
+
+        Returns
+        -------
+        YarnParams
+            The parameters.
+        """
         return cls.model_validate_json(text)
 
     def replace(self, **changes) -> YarnParams:
-        """A validated copy with some fields changed."""
+        """A validated copy with some fields changed.
+
+        Parameters
+        ----------
+        **changes
+            New values by field name.
+
+        Returns
+        -------
+        YarnParams
+            The copy.
+        """
         data = self.model_dump()
         data.update(changes)
         return YarnParams.model_validate(data)
@@ -218,7 +253,13 @@ class Sample(BaseModel):
 
 
 def json_schema() -> dict:
-    """The published JSON Schema of :class:`YarnParams`."""
+    """The published JSON Schema of :class:`YarnParams`.
+
+    Returns
+    -------
+    dict
+        The schema.
+    """
     schema = YarnParams.model_json_schema()
     schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
     schema["$id"] = "https://yarnfit.org/schema/yarn-params.schema.json"

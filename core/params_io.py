@@ -16,7 +16,18 @@ __all__ = ["load_params", "parse_params_json", "validation_message"]
 
 
 def validation_message(exc: ValidationError) -> str:
-    """One readable line naming the first offending field of a pydantic error."""
+    """One readable line naming the first offending field of a pydantic error.
+
+    Parameters
+    ----------
+    exc : ValidationError
+        The error.
+
+    Returns
+    -------
+    str
+        ``field: reason``.
+    """
     err = exc.errors()[0]
     where = ".".join(str(p) for p in err["loc"]) or "parameters"
     msg = err["msg"].removeprefix("Value error, ")
@@ -24,6 +35,27 @@ def validation_message(exc: ValidationError) -> str:
 
 
 def parse_params_json(text: str | bytes, name: str = "parameters") -> YarnParams:
+    """A parameter set from JSON text: bare, or the ``params`` of a larger object.
+
+    Parameters
+    ----------
+    text : str or bytes
+        The JSON text.
+    name : str
+        What the text is called in error messages.
+
+    Returns
+    -------
+    YarnParams
+        The validated parameters.
+
+    Raises
+    ------
+    FormatError
+        When the text is not JSON.
+    ParameterError
+        When the parameters are invalid.
+    """
     try:
         data = json.loads(text)
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
@@ -39,8 +71,25 @@ def parse_params_json(text: str | bytes, name: str = "parameters") -> YarnParams
 def load_params(spec: str | Path) -> tuple[YarnParams, Sample | None]:
     """The parameter set named by ``spec`` and, for authors' files, the sample it describes.
 
-    ``spec`` is a preset name (``cotton1`` ... ``silk2``), a JSON file of
-    :class:`~core.model.YarnParams`, or an authors' parameter file.
+    Parameters
+    ----------
+    spec : str or Path
+        A preset name (``cotton1`` ... ``silk2``), a JSON file of
+        :class:`~core.model.YarnParams`, or an authors' parameter file.
+
+    Returns
+    -------
+    params : YarnParams
+        The parameters.
+    sample : Sample or None
+        The sample a preset or authors' file describes; None for JSON.
+
+    Raises
+    ------
+    ParameterError
+        When ``spec`` is neither a preset nor a file, or the parameters are invalid.
+    FormatError
+        When the file cannot be read as parameters.
     """
     spec = str(spec)
     if spec in PRESET_NAMES:

@@ -33,6 +33,16 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
 
     With ``argv`` naming a core command, the plug-in commands are left out
     (scanning the installed entry points takes a tenth of a second).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments to be parsed.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The parser.
     """
     parser = argparse.ArgumentParser(
         prog="yarnfit",
@@ -51,6 +61,18 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run ``yarnfit`` with ``argv``; errors end in one line on stderr.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments; default ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        The exit status: 0, 2 for bad input, 1 for a system error, 130 when interrupted.
+    """
     argv = sys.argv[1:] if argv is None else argv
     parser = build_parser(argv)
     args = parser.parse_args(argv)

@@ -52,6 +52,13 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``degrade`` command to the parser.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The subcommands of ``yarnfit``.
+    """
     p = sub.add_parser(
         "degrade", help="make clean fibers look like CT-derived measurements",
         description="Break the fibers in FIBERS (a yarn along z, any curve format) into pieces, "

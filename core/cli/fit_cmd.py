@@ -13,6 +13,13 @@ __all__ = ["register"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``fit`` command to the parser.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The subcommands of ``yarnfit``.
+    """
     p = sub.add_parser("fit", help="fit model parameters to measured fibers",
                        description="Fit every parameter of the procedural yarn model to measured "
                                    "fiber curves (any curve format yarnfit reads). Several FIBERS "

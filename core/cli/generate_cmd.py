@@ -50,6 +50,13 @@ def run_generate(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``generate`` command to the parser.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The subcommands of ``yarnfit``.
+    """
     p = sub.add_parser(
         "generate", help="generate the fibers of a straight yarn",
         description="Generate the fiber curves of a straight yarn of the procedural model PARAMS "

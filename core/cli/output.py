@@ -16,7 +16,15 @@ BAR_ALWAYS_POINTS = 50_000_000  # and from this many even when stderr is not a t
 
 
 def add_output_arguments(p: argparse.ArgumentParser, default_format: str) -> None:
-    """``-o/--output``, ``--format``, ``--yarn-id`` and ``-q/--quiet`` of a command that writes curves."""
+    """``-o/--output``, ``--format``, ``--yarn-id`` and ``-q/--quiet`` of a command that writes curves.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The command's parser.
+    default_format : str
+        The format named in ``--format``'s help.
+    """
     p.add_argument("-o", "--output", required=True, metavar="OUT",
                    help="output file ('.gz' compresses), or - for standard output")
     p.add_argument("--format", metavar="FMT",
@@ -29,14 +37,43 @@ def add_output_arguments(p: argparse.ArgumentParser, default_format: str) -> Non
 
 
 def default_yarn_id(args: argparse.Namespace) -> str:
-    """``--yarn-id``, else the name of PARAMS (a preset name, or a file's name without extension)."""
+    """``--yarn-id``, else the name of PARAMS (a preset name, or a file's name without extension).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    str
+        The yarn id.
+    """
     from pathlib import Path
 
     return args.yarn_id or Path(args.params).name.split(".")[0]
 
 
 def output_format(args: argparse.Namespace, default_format: str) -> str:
-    """``--format``, else the format OUT's extension names, else ``default_format``."""
+    """``--format``, else the format OUT's extension names, else ``default_format``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    default_format : str
+        The command's default.
+
+    Returns
+    -------
+    str
+        The format.
+
+    Raises
+    ------
+    ParameterError
+        For an unknown ``--format``.
+    """
     from core.errors import ParameterError
     from core.export import FORMATS, format_for_path
 
@@ -46,11 +83,27 @@ def output_format(args: argparse.Namespace, default_format: str) -> str:
 
 
 def write_geometry(args: argparse.Namespace, file, desc: str, writer=None) -> int:
-    """Write ``file`` (a :class:`core.export.GeometryFile`) where ``args.output`` says; return the bytes.
+    """Write ``file`` where ``args.output`` says.
 
-    ``writer(dest, progress)`` writes it (default: ``file.write``). A progress
-    bar goes to stderr for large outputs (always from :data:`BAR_ALWAYS_POINTS`
-    vertices, on a terminal from :data:`BAR_MIN_POINTS`) unless ``args.quiet``.
+    A progress bar goes to stderr for large outputs (always from
+    :data:`BAR_ALWAYS_POINTS` vertices, on a terminal from
+    :data:`BAR_MIN_POINTS`) unless ``args.quiet``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (``output``, ``quiet``).
+    file : GeometryFile
+        The file (:func:`core.export.export`).
+    desc : str
+        The progress bar's label.
+    writer : callable(dest, progress), optional
+        Writes the file; default ``file.write``.
+
+    Returns
+    -------
+    int
+        The bytes written.
     """
     n = file.n_points
     dest = sys.stdout.buffer if args.output == "-" else args.output

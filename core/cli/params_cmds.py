@@ -35,6 +35,13 @@ def _show(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``presets`` and ``show`` commands to the parser.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The subcommands of ``yarnfit``.
+    """
     p = sub.add_parser("presets", help="list the paper's nine fitted yarns",
                        description="List the nine presets shipped with yarnfit (Table 2 of the "
                                    "paper) with their main parameters.")

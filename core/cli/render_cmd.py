@@ -13,6 +13,18 @@ __all__ = ["register", "run_render"]
 
 
 def run_render(args: argparse.Namespace) -> int:
+    """``yarnfit render``: render the preview picture of one or more yarns.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+    """
     from core.params_io import load_params
     from core.render.preview import PreviewOptions, encode_png, render_image, stack_images
     from core.render.variant import choose_variant
@@ -41,6 +53,13 @@ def run_render(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``render`` command to the parser.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The subcommands of ``yarnfit``.
+    """
     p = sub.add_parser(
         "render", help="render a preview picture of a yarn with Mitsuba 3",
         description="Generate a straight piece of the yarn PARAMS (centred, along the image's width) "

@@ -34,6 +34,13 @@ def run_textile(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``textile`` command to the parser.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The subcommands of ``yarnfit``.
+    """
     p = sub.add_parser(
         "textile", help="populate the yarn curves of a textile with fibers",
         description="Populate every yarn centre curve of CURVES (a knitted or woven textile, e.g. a BCC "

@@ -71,7 +71,18 @@ def _check_fmt(fmt: str) -> str:
 
 
 def format_for_path(path: str | Path) -> str | None:
-    """The format an output or input path names by its extension (``.gz`` ignored), or None."""
+    """The format an output or input path names by its extension.
+
+    Parameters
+    ----------
+    path : str or Path
+        The path; ``.gz`` is ignored.
+
+    Returns
+    -------
+    str or None
+        One of :data:`FORMATS`, or None for an unknown extension.
+    """
     name = str(path).lower().removesuffix(".gz")
     for fmt, ext in sorted(EXTENSIONS.items(), key=lambda kv: -len(kv[1])):
         if name.endswith(ext):
@@ -99,7 +110,23 @@ def _sniff(data: bytes) -> str | None:
 
 
 def detect_format(path_or_bytes) -> str:
-    """The curve format of a file or of bytes: from the content, else from the extension."""
+    """The curve format of a file or of bytes: from the content, else from the extension.
+
+    Parameters
+    ----------
+    path_or_bytes : str, Path or bytes
+        A file or its contents.
+
+    Returns
+    -------
+    str
+        One of :data:`FORMATS`.
+
+    Raises
+    ------
+    FormatError
+        When neither the content nor the extension names a format.
+    """
     from core.formats._io import load_source
 
     if isinstance(path_or_bytes, (str, Path)):
@@ -118,9 +145,25 @@ def detect_format(path_or_bytes) -> str:
 def read_curves(source, fmt: str | None = None, max_bytes: int | None = None) -> Curves:
     """Read curves from a path, bytes or a binary file; gzip is undone transparently.
 
-    With ``fmt=None`` the format is sniffed from the content (then the extension).
-    ``max_bytes`` caps the input's size after unpacking (a gzip bomb is refused with
-    :class:`core.formats._io.TooLarge` once that much is unpacked, in that much memory).
+    Parameters
+    ----------
+    source : str, Path, bytes or binary file
+        The input.
+    fmt : str, optional
+        One of :data:`FORMATS`; by default sniffed from the content (then the extension).
+    max_bytes : int, optional
+        Caps the input's size after unpacking: a gzip bomb is refused with
+        :class:`core.formats._io.TooLarge` once that much is unpacked, in that much memory.
+
+    Returns
+    -------
+    Curves
+        The curves.
+
+    Raises
+    ------
+    FormatError
+        When the input is not a valid file of the format.
     """
     from core.formats._io import load_source
 
@@ -144,7 +187,22 @@ def _encoder(counts: np.ndarray, closed, fmt: str, opts: dict):
 
 
 def iter_stream_bytes(stream: CurveStream, fmt: str, **opts) -> Iterator[bytes]:
-    """The file's bytes in chunks of about :data:`CHUNK_POINTS` points, never holding the whole stream."""
+    """The file's bytes in chunks of about :data:`CHUNK_POINTS` points, never holding the whole stream.
+
+    Parameters
+    ----------
+    stream : CurveStream
+        The curves.
+    fmt : str
+        One of :data:`FORMATS`.
+    **opts
+        The format's writer options.
+
+    Yields
+    ------
+    bytes
+        The file, in order.
+    """
     from core.formats._io import rechunk
 
     enc = _encoder(stream.counts, stream.closed, fmt, opts)
@@ -160,7 +218,22 @@ def iter_stream_bytes(stream: CurveStream, fmt: str, **opts) -> Iterator[bytes]:
 
 
 def stream_size(stream: CurveStream, fmt: str, **opts) -> int | None:
-    """The exact byte length of ``fmt`` for the stream, or None when the format does not fix it."""
+    """The exact byte length of ``fmt`` for the stream.
+
+    Parameters
+    ----------
+    stream : CurveStream
+        The curves.
+    fmt : str
+        One of :data:`FORMATS`.
+    **opts
+        The format's writer options.
+
+    Returns
+    -------
+    int or None
+        The length, or None when the format does not fix it.
+    """
     return _encoder(stream.counts, stream.closed, fmt, opts).size()
 
 
@@ -171,16 +244,45 @@ def _curve_opts(curves: Curves, fmt: str, opts: dict) -> dict:
 
 
 def encode_curves(curves: Curves, fmt: str, **opts) -> bytes:
-    """The whole file as bytes (for small geometry)."""
+    """The whole file as bytes (for small geometry).
+
+    Parameters
+    ----------
+    curves : Curves
+        The curves.
+    fmt : str
+        One of :data:`FORMATS`.
+    **opts
+        The format's writer options.
+
+    Returns
+    -------
+    bytes
+        The file.
+    """
     opts = _curve_opts(curves, fmt, opts)
     enc = _encoder(curves.counts, curves.closed, fmt, opts)
     return b"".join([enc.header(), enc.body(curves.points), *enc.footer()])
 
 
 def write_stream(dest, stream: CurveStream, fmt: str, **opts) -> int:
-    """Write a stream to a path or a binary file; return the number of bytes written.
+    """Write a stream to a path or a binary file.
 
-    For a ``.gz`` path the count is of the uncompressed bytes.
+    Parameters
+    ----------
+    dest : str, Path or binary file
+        Where to write; a ``.gz`` path is compressed.
+    stream : CurveStream
+        The curves.
+    fmt : str
+        One of :data:`FORMATS`.
+    **opts
+        The format's writer options.
+
+    Returns
+    -------
+    int
+        The bytes written (for a ``.gz`` path, uncompressed).
     """
     return _write_parts(dest, iter_stream_bytes(stream, fmt, **opts))
 
@@ -202,10 +304,26 @@ def _write_parts(dest, parts: Iterable[bytes]) -> int:
 
 
 def write_curves(dest, curves: Curves, fmt: str, **opts) -> int:
-    """Write curves held in memory to a path or a binary file; return the bytes written.
+    """Write curves held in memory to a path or a binary file.
 
     Byte-identical to :func:`write_stream` over the same curves (PLY also keeps
     the curves' ``ply`` and ``kind`` arrays, which a stream does not carry).
+
+    Parameters
+    ----------
+    dest : str, Path or binary file
+        Where to write; a ``.gz`` path is compressed.
+    curves : Curves
+        The curves.
+    fmt : str
+        One of :data:`FORMATS`.
+    **opts
+        The format's writer options.
+
+    Returns
+    -------
+    int
+        The bytes written.
     """
     opts = _curve_opts(curves, fmt, opts)
     enc = _encoder(curves.counts, curves.closed, fmt, opts)

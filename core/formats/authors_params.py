@@ -87,7 +87,13 @@ class AuthorsFile:
         return Sample(length=self.aabb_max[2] - self.aabb_min[2], spacing=self.z_step_size)
 
     def effective_params(self) -> YarnParams:
-        """The model the authors' generator realises from this file (flags applied)."""
+        """The model the authors' generator realises from this file (flags applied).
+
+        Returns
+        -------
+        YarnParams
+            The parameters.
+        """
         p = self.params
         if not self.use_migration:
             p = p.replace(migration_min=1.0, migration_max=1.0)
@@ -97,7 +103,20 @@ class AuthorsFile:
 
     @classmethod
     def for_params(cls, params: YarnParams, sample: Sample | None = None) -> AuthorsFile:
-        """The file the authors' generator needs for ``params`` on ``sample``."""
+        """The file the authors' generator needs for ``params`` on ``sample``.
+
+        Parameters
+        ----------
+        params : YarnParams
+            The parameters.
+        sample : Sample, optional
+            The sample to generate.
+
+        Returns
+        -------
+        AuthorsFile
+            The file.
+        """
         sample = sample or Sample(length=1.0)
         half = 0.5 * sample.length
         reach = 0.5 * params.ply_radius + max(params.ellipse_x, params.ellipse_y)
@@ -119,7 +138,23 @@ def _parse_number(key: str, token: str, kind: type) -> float | int:
 
 
 def parse_authors_params(text: str) -> AuthorsFile:
-    """Parse the text of an authors' parameter file (strict; see module docstring)."""
+    """Parse the text of an authors' parameter file (strict; see module docstring).
+
+    Parameters
+    ----------
+    text : str
+        The file's text.
+
+    Returns
+    -------
+    AuthorsFile
+        The parsed file.
+
+    Raises
+    ------
+    FormatError
+        A missing, unknown or malformed key.
+    """
     raw: dict[str, str] = {}
     for lineno, line in enumerate(text.splitlines(), 1):
         line = line.strip()
@@ -198,7 +233,18 @@ def _g(x: float) -> str:
 
 
 def format_authors_params(f: AuthorsFile) -> str:
-    """The text of an authors' parameter file; inverse of :func:`parse_authors_params`."""
+    """The text of an authors' parameter file; inverse of :func:`parse_authors_params`.
+
+    Parameters
+    ----------
+    f : AuthorsFile
+        The file.
+
+    Returns
+    -------
+    str
+        Its text.
+    """
     p = f.params
     values = {
         "ply_num": str(p.plies), "fiber_num": str(p.fibers_per_ply),
@@ -232,6 +278,18 @@ def format_authors_params(f: AuthorsFile) -> str:
 
 
 def read_authors_params(path: str | Path) -> AuthorsFile:
+    """Read an authors' parameter file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+
+    Returns
+    -------
+    AuthorsFile
+        The parsed file.
+    """
     try:
         text = Path(path).read_text()
     except UnicodeDecodeError:
@@ -240,6 +298,15 @@ def read_authors_params(path: str | Path) -> AuthorsFile:
 
 
 def write_authors_params(path: str | Path, f: AuthorsFile | YarnParams) -> None:
+    """Write an authors' parameter file.
+
+    Parameters
+    ----------
+    path : str or Path
+        Where to write.
+    f : AuthorsFile or YarnParams
+        The file, or parameters to write as one (:meth:`AuthorsFile.for_params`).
+    """
     if isinstance(f, YarnParams):
         f = AuthorsFile.for_params(f)
     Path(path).write_text(format_authors_params(f))

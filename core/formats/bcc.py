@@ -76,7 +76,27 @@ def _walk(words, n_curves):
 
 
 def parse_bcc(data: bytes, name: str = "BCC file", dedupe_closed: bool = True) -> BccFile:
-    """Parse the bytes of a BCC file."""
+    """Parse the bytes of a BCC file.
+
+    Parameters
+    ----------
+    data : bytes
+        The file's contents.
+    name : str
+        What the file is called in error messages.
+    dedupe_closed : bool
+        Drop the repeated first point at the end of a closed loop.
+
+    Returns
+    -------
+    BccFile
+        The curves, their curve type and up dimension.
+
+    Raises
+    ------
+    FormatError
+        A malformed header or body.
+    """
     if len(data) < HEADER_SIZE:
         raise FormatError(f"{name}: {len(data)} bytes is shorter than the 64-byte BCC header")
     if data[:4] != _SIGNATURE:
@@ -148,16 +168,40 @@ class BccEncoder:
         self.up = int(up_dimension)
 
     def size(self) -> int:
+        """The file's exact byte length.
+
+        Returns
+        -------
+        int
+            Header, body and footer.
+        """
         return HEADER_SIZE + 4 * len(self.pieces.counts) + 12 * self.pieces.total
 
     def body_size(self, start: int, stop: int) -> int:
-        """Bytes of the body for points ``start .. stop-1``: theirs and the counts of the curves
-        that begin among them."""
+        """Bytes of the body for points ``start .. stop-1``.
+
+        Parameters
+        ----------
+        start, stop : int
+            The vertex range.
+
+        Returns
+        -------
+        int
+            Theirs and the counts of the curves that begin among them.
+        """
         first = self.pieces.offsets[:-1]
         heads = int(np.searchsorted(first, stop, side="left") - np.searchsorted(first, start, side="left"))
         return 4 * heads + 12 * (stop - start)
 
     def header(self) -> bytes:
+        """The bytes before the first vertex's.
+
+        Returns
+        -------
+        bytes
+            The BCC header (empty when it has none).
+        """
         head = bytearray(HEADER_SIZE)
         head[0:4] = _SIGNATURE
         head[4:6] = self.curve_type.encode()
@@ -167,6 +211,20 @@ class BccEncoder:
         return bytes(head)
 
     def body(self, points: np.ndarray, final: bool = False) -> bytes:
+        """The bytes of the next consecutive piece of the point array.
+
+        Parameters
+        ----------
+        points : ndarray, shape (k, 3)
+            The piece; pieces may split curves anywhere.
+        final : bool
+            This is the last piece (the footer passes it).
+
+        Returns
+        -------
+        bytes
+            The piece's part of the file body.
+        """
         pts, starts, curves = self.pieces.split(points, final)
         words = np.empty(len(starts) + 3 * len(pts), "<u4")
         at = starts * 3 + np.arange(len(starts))
@@ -178,6 +236,13 @@ class BccEncoder:
         return words.tobytes()
 
     def footer(self) -> Iterator[bytes]:
+        """The bytes after the last piece, run once all points were given.
+
+        Yields
+        ------
+        bytes
+            The rest of the file.
+        """
         tail = self.body(np.empty((0, 3)), final=True)
         if tail:
             yield tail

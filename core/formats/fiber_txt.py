@@ -104,7 +104,25 @@ def _walk(line_tok, kinds, vals):
 
 
 def parse_fiber_txt(data: bytes, name: str = "fiber file") -> Curves:
-    """Parse the bytes of an authors' fiber-curve text file."""
+    """Parse the bytes of an authors' fiber-curve text file.
+
+    Parameters
+    ----------
+    data : bytes
+        The file's contents.
+    name : str
+        What the file is called in error messages.
+
+    Returns
+    -------
+    Curves
+        The curves.
+
+    Raises
+    ------
+    FormatError
+        A malformed count or coordinate, with its line.
+    """
     if not data.strip():
         raise FormatError(f"{name}: empty file")
     line_tok, vals, kinds, starts = _text.scan(data)
@@ -156,6 +174,18 @@ def parse_fiber_txt(data: bytes, name: str = "fiber file") -> Curves:
 
 
 def read_fiber_txt(path: str | Path) -> Curves:
+    """Read an authors' fiber-curve text file (gzip undone).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+
+    Returns
+    -------
+    Curves
+        The curves.
+    """
     src = load_source(path)
     return parse_fiber_txt(src.data, src.name)
 
@@ -167,15 +197,47 @@ class TxtEncoder:
         self.pieces = Pieces(counts, closed, repeat_closed=True)
 
     def size(self) -> None:
+        """The file's byte length: not fixed for the fiber-curve text, whose numbers are text.
+
+        Returns
+        -------
+        None
+        """
         return None
 
     def header(self) -> bytes:
+        """The bytes before the first vertex's.
+
+        Returns
+        -------
+        bytes
+            The the fiber-curve text header (empty when it has none).
+        """
         return b"%d\n" % len(self.pieces.counts)
 
     def body(self, points: np.ndarray) -> bytes:
+        """The bytes of the next consecutive piece of the point array.
+
+        Parameters
+        ----------
+        points : ndarray, shape (k, 3)
+            The piece; pieces may split curves anywhere.
+
+        Returns
+        -------
+        bytes
+            The piece's part of the file body.
+        """
         return self._rows(points, final=False)
 
     def footer(self) -> Iterator[bytes]:
+        """The bytes after the last piece, run once all points were given.
+
+        Yields
+        ------
+        bytes
+            The rest of the file.
+        """
         tail = self._rows(np.empty((0, 3)), final=True)
         if tail:
             yield tail
@@ -186,13 +248,32 @@ class TxtEncoder:
 
 
 def format_fiber_txt(curves: Curves) -> bytes:
-    """The bytes of ``curves`` in the authors' text format (coordinates as %.9g)."""
+    """The bytes of ``curves`` in the authors' text format (coordinates as %.9g).
+
+    Parameters
+    ----------
+    curves : Curves
+        The curves.
+
+    Returns
+    -------
+    bytes
+        The file.
+    """
     enc = TxtEncoder(curves.counts, curves.closed)
     return b"".join([enc.header(), enc.body(curves.points), *enc.footer()])
 
 
 def write_fiber_txt(dest, curves: Curves) -> None:
-    """Write ``curves`` to a path (gzip-compressed when it ends in .gz) or a binary file object."""
+    """Write ``curves`` to a path (gzip-compressed when it ends in .gz) or a binary file object.
+
+    Parameters
+    ----------
+    dest : str, Path or binary file
+        Where to write.
+    curves : Curves
+        The curves.
+    """
     fh, own = open_dest(dest)
     try:
         fh.write(format_fiber_txt(curves))

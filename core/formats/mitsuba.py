@@ -54,12 +54,38 @@ def _parse(data: bytes, name: str) -> tuple[Curves, np.ndarray]:
 
 
 def parse_mitsuba(data: bytes, name: str = "Mitsuba curve file") -> Curves:
-    """Parse a Mitsuba 3 curve file into curves (control points)."""
+    """Parse a Mitsuba 3 curve file into curves (control points).
+
+    Parameters
+    ----------
+    data : bytes
+        The file's contents.
+    name : str
+        What the file is called in error messages.
+
+    Returns
+    -------
+    Curves
+        The curves.
+    """
     return _parse(data, name)[0]
 
 
 def parse_mitsuba_radii(source) -> tuple[Curves, np.ndarray]:
-    """Curves and the per-point radius column of a Mitsuba 3 curve file (path or bytes)."""
+    """Curves and the per-point radius column of a Mitsuba 3 curve file.
+
+    Parameters
+    ----------
+    source : str, Path or bytes
+        The file or its contents.
+
+    Returns
+    -------
+    curves : Curves
+        The curves.
+    radii : ndarray
+        One radius per point.
+    """
     src = load_source(source)
     return _parse(src.data, src.name)
 
@@ -81,12 +107,39 @@ class MitsubaEncoder:
         self.radius = float(radius)
 
     def size(self) -> None:
+        """The file's byte length: not fixed for Mitsuba, whose numbers are text.
+
+        Returns
+        -------
+        None
+        """
         return None
 
     def header(self) -> bytes:
+        """The bytes before the first vertex's.
+
+        Returns
+        -------
+        bytes
+            The Mitsuba header (empty when it has none).
+        """
         return b""
 
     def body(self, points: np.ndarray, final: bool = False) -> bytes:
+        """The bytes of the next consecutive piece of the point array.
+
+        Parameters
+        ----------
+        points : ndarray, shape (k, 3)
+            The piece; pieces may split curves anywhere.
+        final : bool
+            This is the last piece (the footer passes it).
+
+        Returns
+        -------
+        bytes
+            The piece's part of the file body.
+        """
         pts, starts, curves = self.pieces.split(points, final)
         rows = np.empty((len(pts), 4))
         rows[:, :3] = pts
@@ -94,6 +147,13 @@ class MitsubaEncoder:
         return _text.format_rows(rows, starts, curves, mode=2)
 
     def footer(self) -> Iterator[bytes]:
+        """The bytes after the last piece, run once all points were given.
+
+        Yields
+        ------
+        bytes
+            The rest of the file.
+        """
         tail = self.body(np.empty((0, 3)), final=True)
         if tail:
             yield tail

@@ -36,7 +36,20 @@ def _keyword_lines(data: bytes, line_tok: np.ndarray, starts: np.ndarray, word: 
 
 
 def parse_obj(data: bytes, name: str = "OBJ file") -> Curves:
-    """Parse the ``v`` and ``l`` statements of an OBJ file into curves."""
+    """Parse the ``v`` and ``l`` statements of an OBJ file into curves.
+
+    Parameters
+    ----------
+    data : bytes
+        The file's contents.
+    name : str
+        What the file is called in error messages.
+
+    Returns
+    -------
+    Curves
+        One curve per ``l`` statement.
+    """
     line_tok, vals, kinds, starts = _text.scan(data)
     n_tok = np.diff(line_tok)
     v_lines = _keyword_lines(data, line_tok, starts, b"v")
@@ -101,16 +114,48 @@ class ObjEncoder:
         self.closed = np.zeros(len(counts), bool) if closed is None else np.asarray(closed, bool)
 
     def size(self) -> None:
+        """The file's byte length: not fixed for OBJ, whose numbers are text.
+
+        Returns
+        -------
+        None
+        """
         return None
 
     def header(self) -> bytes:
+        """The bytes before the first vertex's.
+
+        Returns
+        -------
+        bytes
+            The OBJ header (empty when it has none).
+        """
         return b"# %d polylines, %d vertices\n" % (len(self.pieces.counts), self.pieces.total)
 
     def body(self, points: np.ndarray) -> bytes:
+        """The bytes of the next consecutive piece of the point array.
+
+        Parameters
+        ----------
+        points : ndarray, shape (k, 3)
+            The piece; pieces may split curves anywhere.
+
+        Returns
+        -------
+        bytes
+            The piece's part of the file body.
+        """
         pts, _, _ = self.pieces.split(points)
         return _text.format_rows(pts, prefix=b"v ")
 
     def footer(self) -> Iterator[bytes]:
+        """The bytes after the last piece, run once all points were given.
+
+        Yields
+        ------
+        bytes
+            The rest of the file: the ``l`` statements.
+        """
         self.pieces.split(np.empty((0, 3)), final=True)
         counts = self.pieces.counts
         first = self.pieces.offsets[:-1] + 1

@@ -81,7 +81,25 @@ def _header(data: bytes, name: str):
 
 
 def parse_ply(data: bytes, name: str = "PLY file") -> Curves:
-    """Parse a PLY file in the curve layout described in this module."""
+    """Parse a PLY file in the curve layout described in this module.
+
+    Parameters
+    ----------
+    data : bytes
+        The file's contents.
+    name : str
+        What the file is called in error messages.
+
+    Returns
+    -------
+    Curves
+        The curves, with ``ply`` and ``kind`` where the file has them.
+
+    Raises
+    ------
+    FormatError
+        A file not in this layout.
+    """
     fmt, elements, body = _header(data, name)
     by_name = {e[0]: e for e in elements}
     for need, props in (("vertex", ("x", "y", "z")), ("curve", ("vertex_count",))):
@@ -165,6 +183,13 @@ class PlyEncoder:
         self.vertex_dtype = "<f8" if double else "<f4"
 
     def header(self) -> bytes:
+        """The bytes before the first vertex's.
+
+        Returns
+        -------
+        bytes
+            The PLY header (empty when it has none).
+        """
         fmt = "binary_little_endian" if self.binary else "ascii"
         scalar = "double" if self.vertex_dtype == "<f8" else "float"
         lines = ["ply", f"format {fmt} 1.0",
@@ -177,16 +202,46 @@ class PlyEncoder:
         return "\n".join(lines).encode()
 
     def size(self) -> int | None:
+        """The file's exact byte length.
+
+        Returns
+        -------
+        int or None
+            Header, body and footer; None for ASCII.
+        """
         if not self.binary:
             return None
         item = np.dtype(self.vertex_dtype).itemsize
         return len(self.header()) + 3 * item * self.pieces.total + _CURVE_DTYPE.itemsize * len(self.records)
 
     def body_size(self, start: int, stop: int) -> int | None:
-        """Bytes of the body for points ``start .. stop-1`` (None for ASCII)."""
+        """Bytes of the body for points ``start .. stop-1``.
+
+        Parameters
+        ----------
+        start, stop : int
+            The vertex range.
+
+        Returns
+        -------
+        int or None
+            The length; None for ASCII.
+        """
         return 3 * np.dtype(self.vertex_dtype).itemsize * (stop - start) if self.binary else None
 
     def body(self, points: np.ndarray) -> bytes:
+        """The bytes of the next consecutive piece of the point array.
+
+        Parameters
+        ----------
+        points : ndarray, shape (k, 3)
+            The piece; pieces may split curves anywhere.
+
+        Returns
+        -------
+        bytes
+            The piece's part of the file body.
+        """
         pts, _, _ = self.pieces.split(points)
         if self.binary:
             return np.ascontiguousarray(pts, self.vertex_dtype).tobytes()
@@ -195,6 +250,13 @@ class PlyEncoder:
         return _text.format_rows(pts)
 
     def footer(self) -> Iterator[bytes]:
+        """The bytes after the last piece, run once all points were given.
+
+        Yields
+        ------
+        bytes
+            The rest of the file: the curve records.
+        """
         self.pieces.split(np.empty((0, 3)), final=True)
         if self.binary:
             yield self.records.tobytes()

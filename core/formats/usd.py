@@ -113,6 +113,24 @@ def usd_bytes(curves: UsdCurves, *, ascii: bool = False, width: float = 1.5e-3,
     The library writes the file to a temporary directory; it is read back in
     pieces of ``piece`` bytes and removed. The same curves always give the
     same bytes (no time stamps are written).
+
+    Parameters
+    ----------
+    curves : UsdCurves
+        The curves and their labels.
+    ascii : bool
+        Write text (``.usda``) rather than crate.
+    width : float
+        The fiber width written, cm.
+    up_axis : {"Y", "Z"}
+        The stage's up axis.
+    piece : int
+        Bytes read back at a time.
+
+    Yields
+    ------
+    bytes
+        The file, in order.
     """
     _check(curves, width, up_axis)
     stage = _stage(curves, width, up_axis)

@@ -57,7 +57,20 @@ def _draw_angles(seed, ply, m):
 
 
 def draw_fibers(params, seed: int) -> FiberBase:
-    """Algorithm 1 step 1 for every fiber of every ply: R (Alg. 2), theta_i, theta_i0."""
+    """Algorithm 1 step 1 for every fiber of every ply: R (Alg. 2), theta_i, theta_i0.
+
+    Parameters
+    ----------
+    params : YarnParams
+        The yarn (K, m, epsilon, beta).
+    seed : int
+        The yarn's seed.
+
+    Returns
+    -------
+    FiberBase
+        The draws, indexed ``g = ply * m + f``.
+    """
     radius, theta, phase = [], [], []
     for ply in range(params.plies):
         radius.append(draw_base_radii(seed, ply, params.fibers_per_ply, params.density_epsilon,
@@ -70,7 +83,22 @@ def draw_fibers(params, seed: int) -> FiberBase:
 
 @njit(cache=True)
 def z_at(k, n, spacing):
-    """z of vertex k of a regular fiber of n vertices: spacing (k - n/2)."""
+    """z of vertex k of a regular fiber of n vertices: spacing (k - n/2).
+
+    Parameters
+    ----------
+    k : int
+        The vertex.
+    n : int
+        Vertices per regular fiber.
+    spacing : float
+        The vertex spacing along z.
+
+    Returns
+    -------
+    float
+        z.
+    """
     return spacing * (k - 0.5 * n)
 
 
@@ -78,8 +106,23 @@ def z_at(k, n, spacing):
 def fill_z_table(lo, hi, n, spacing, fiber_pitch, frequency, ply_pitch, table):
     """Per-vertex quantities shared by all fibers, for vertices lo .. hi-1.
 
-    Rows of ``table`` (7 x (hi - lo)): z, cos/sin theta_k (Eq. 2), cos/sin of
-    s theta_k (Eq. 3), cos/sin of the ply rotation 2 pi z / alpha_ply (Eq. 4).
+    Parameters
+    ----------
+    lo, hi : int
+        The vertex range.
+    n : int
+        Vertices per regular fiber.
+    spacing : float
+        The vertex spacing along z.
+    fiber_pitch : float
+        alpha (Eq. 2).
+    frequency : float
+        s (Eq. 3).
+    ply_pitch : float
+        alpha_ply (Eq. 4).
+    table : ndarray, shape (7, hi - lo)
+        Filled in place, by rows: z, cos/sin theta_k (Eq. 2), cos/sin of
+        s theta_k (Eq. 3), cos/sin of the ply rotation 2 pi z / alpha_ply (Eq. 4).
     """
     for j in range(hi - lo):
         z = z_at(lo + j, n, spacing)
@@ -104,7 +147,32 @@ def relative_radius(base, r_min, r_max, cos_s, sin_s, cos_phase, sin_phase):
 @njit(cache=True)
 def relative_radius_at(k, n, spacing, fiber_pitch, frequency, base, r_min, r_max,
                        cos_phase, sin_phase):
-    """Eq. 3 at vertex k, computed exactly as the vertex kernel computes it."""
+    """Eq. 3 at vertex k, computed exactly as the vertex kernel computes it.
+
+    Parameters
+    ----------
+    k : int
+        The vertex.
+    n : int
+        Vertices per regular fiber.
+    spacing : float
+        The vertex spacing along z.
+    fiber_pitch : float
+        alpha (Eq. 2).
+    frequency : float
+        s (Eq. 3).
+    base : float
+        The fiber's base radius R_i.
+    r_min, r_max : float
+        R_min, R_max (Eq. 3).
+    cos_phase, sin_phase : float
+        cos and sin of the fiber's theta_i0.
+
+    Returns
+    -------
+    float
+        R_i(theta_k), relative to the ply's radius.
+    """
     th = TWO_PI * z_at(k, n, spacing) / fiber_pitch
     return relative_radius(base, r_min, r_max, math.cos(frequency * th), math.sin(frequency * th),
                            cos_phase, sin_phase)

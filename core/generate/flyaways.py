@@ -51,7 +51,20 @@ MIN_ACCEPTANCE = 1e-7  # a loop radius accepted less often than this is refused 
 
 
 def flyaway_count(density: float, length: float) -> int:
-    """round(rho L), rounding halves away from zero as the authors' generator does."""
+    """round(rho L), rounding halves away from zero as the authors' generator does.
+
+    Parameters
+    ----------
+    density : float
+        rho_loop or rho_hair, per unit length per ply.
+    length : float
+        The sample's length L.
+
+    Returns
+    -------
+    int
+        Flyaways per ply.
+    """
     return int(math.floor(density * length + 0.5))
 
 
@@ -171,7 +184,29 @@ def _draw_until(rng: np.random.Generator, mean: float, std: float, accept, size:
 
 
 def plan_loops(params, sample, fibers, seed: int) -> LoopPlan:
-    """Choose the loops of every ply and their spans and gains (Algorithm 1 step 4)."""
+    """Choose the loops of every ply and their spans and gains (Algorithm 1 step 4).
+
+    Parameters
+    ----------
+    params : YarnParams
+        The yarn.
+    sample : Sample
+        The sample generated.
+    fibers : FiberBase
+        The regular fibers' draws (:func:`core.generate.fibers.draw_fibers`).
+    seed : int
+        The yarn's seed.
+
+    Returns
+    -------
+    LoopPlan
+        Every loop, sorted by (global fiber, k0).
+
+    Raises
+    ------
+    ParameterError
+        When loop peaks above 1.05 times the fibers' radius are (almost) never drawn.
+    """
     n, m, b = sample.steps, params.fibers_per_ply, params.balanced_radius
     want = flyaway_count(params.loop_density, sample.length)
     per_fiber, k0s, peaks, k1s, gains, r_peaks = [], [], [], [], [], []
@@ -224,14 +259,26 @@ def plan_loops(params, sample, fibers, seed: int) -> LoopPlan:
 def apply_loops(g, lo, hi, offsets, k0s, peaks, k1s, gains, r_peaks, max_span, rel, scale):
     """Multiply ``scale[0 : hi - lo]`` (vertices lo .. hi-1 of fiber g) by its loops' sine ramps.
 
-    ``rel`` holds the unperturbed relative radii of those vertices. Each loop
-    pulls a vertex out by ``1 + gain sin(...)``; overlapping loops multiply, as
-    in the authors' generator, but a vertex is never pulled beyond the largest
-    peak radius r1 of the loops covering it. Where a span reaches past the hump
-    of its peak (a migration period shorter than the span, or a coarse vertex
-    spacing) this cap keeps fibers from being thrown far out; within the hump
-    ``r_t <= r_k`` and a single loop never reaches the cap, so the authors' ramp
-    is unchanged there.
+    Each loop pulls a vertex out by ``1 + gain sin(...)``; overlapping loops
+    multiply, as in the authors' generator, but a vertex is never pulled
+    beyond the largest peak radius r1 of the loops covering it. Where a span
+    reaches past the hump of its peak (a migration period shorter than the
+    span, or a coarse vertex spacing) this cap keeps fibers from being thrown
+    far out; within the hump ``r_t <= r_k`` and a single loop never reaches
+    the cap, so the authors' ramp is unchanged there.
+
+    Parameters
+    ----------
+    g : int
+        The global fiber.
+    lo, hi : int
+        The vertex range.
+    offsets, k0s, peaks, k1s, gains, r_peaks, max_span : ndarray
+        The fields of a :class:`LoopPlan`.
+    rel : ndarray
+        The unperturbed relative radii of the vertices.
+    scale : ndarray
+        Multiplied in place.
     """
     a, b = offsets[g], offsets[g + 1]
     if a == b:
@@ -301,7 +348,27 @@ def _kept_vertices(z_start, z_end, z_lo, z_hi):
 
 
 def plan_hairs(params, sample, seed: int) -> HairPlan:
-    """Draw every hair of every ply (Algorithm 1 step 5, Eq. 11), redrawing hairs left too short."""
+    """Draw every hair of every ply (Algorithm 1 step 5, Eq. 11), redrawing hairs left too short.
+
+    Parameters
+    ----------
+    params : YarnParams
+        The yarn.
+    sample : Sample
+        The sample generated.
+    seed : int
+        The yarn's seed.
+
+    Returns
+    -------
+    HairPlan
+        Every hair as the line of Eq. 11.
+
+    Raises
+    ------
+    ParameterError
+        When almost every hair is redrawn (the sample is too short for the hair shape).
+    """
     z_lo, z_hi = sample.z_range
     want = flyaway_count(params.hair_density, sample.length)
     names = ("hair_min_radius", "hair_span_radius", "hair_span_z", "hair_span_theta")
@@ -356,6 +423,27 @@ def hair_points(seed, ply, h, lo, hi, z_start, z_end, phi_start, phi_end, r_end,
     2 pi z / alpha_ply advance by a constant step, applied as a rotation from
     the hair's first vertex (so a hair is always computed from vertex 0 and
     any range of it gives the same numbers).
+
+    Parameters
+    ----------
+    seed : int
+        The yarn's seed.
+    ply, h : int
+        The ply and the hair's index in it.
+    lo, hi : int
+        The vertex range.
+    z_start, z_end, phi_start, phi_end, r_end : float
+        The hair's line (:class:`HairPlan`).
+    perturb : bool
+        Perturb its radius (:mod:`core.generate.perturb`).
+    frame : ndarray, shape (6,)
+        The ply's frame (:func:`core.generate.plying.ply_frames`).
+    ply_pitch : float
+        alpha_ply.
+    out : ndarray, shape (N, 3)
+        Written in place.
+    row : int
+        The first row of ``out`` written.
     """
     ratio = np.ones(hi - lo)
     if perturb:

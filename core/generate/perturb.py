@@ -67,7 +67,23 @@ def _ratio(key, k, amplitude):
 
 @njit(cache=True)
 def perturbation(key, lo, hi, n, p_event, amplitude, out):
-    """Fill ``out[0 : hi - lo]`` with the smoothed ratio of vertices lo .. hi-1 of a curve of n."""
+    """Fill ``out[0 : hi - lo]`` with the smoothed ratio of vertices lo .. hi-1 of a curve of n.
+
+    Parameters
+    ----------
+    key : uint64
+        The curve's family of draws (:func:`core.generate.random.stream_key`).
+    lo, hi : int
+        The vertex range.
+    n : int
+        The curve's vertex count.
+    p_event : float
+        The probability of an event at a vertex.
+    amplitude : float
+        An event's ratio is ``1 + amplitude (u - 1/2)``.
+    out : ndarray
+        Filled in place.
+    """
     a = max(lo - SMOOTHING_PASSES, 0)
     b = min(hi + SMOOTHING_PASSES, n)
     m = b - a

@@ -21,7 +21,18 @@ __all__ = ["ply_frames", "roll"]
 
 
 def ply_frames(params) -> np.ndarray:
-    """Per ply: (c_x, c_y, e_X t_x / b, e_X t_y / b, -e_Y d_x / b, -e_Y d_y / b), shape (K, 6)."""
+    """Per ply, the frame that rolls it into the yarn (see the module notes).
+
+    Parameters
+    ----------
+    params : YarnParams
+        The yarn (K, R_ply, e_X, e_Y).
+
+    Returns
+    -------
+    ndarray, shape (K, 6)
+        Per ply: (c_x, c_y, e_X t_x / b, e_X t_y / b, -e_Y d_x / b, -e_Y d_y / b).
+    """
     k = params.plies
     phi = 2.0 * math.pi * np.arange(k) / k
     c, s = np.cos(phi), np.sin(phi)
@@ -33,7 +44,22 @@ def ply_frames(params) -> np.ndarray:
 
 @njit(cache=True)
 def roll(frame, x, y, cos_om, sin_om):
-    """The yarn-space (X, Y) of ply-local (x, y) given the ply rotation cos/sin at this z."""
+    """The yarn-space (X, Y) of ply-local (x, y) given the ply rotation cos/sin at this z.
+
+    Parameters
+    ----------
+    frame : ndarray, shape (6,)
+        The ply's row of :func:`ply_frames`.
+    x, y : float
+        The ply-local point, in the circle of radius b.
+    cos_om, sin_om : float
+        cos and sin of the ply rotation 2 pi z / alpha_ply.
+
+    Returns
+    -------
+    tuple of float
+        (X, Y).
+    """
     px = frame[0] + x * frame[2] + y * frame[4]
     py = frame[1] + x * frame[3] + y * frame[5]
     return cos_om * px - sin_om * py, sin_om * px + cos_om * py

@@ -40,7 +40,23 @@ MAX_SEED = (1 << 63) - 1
 
 
 def check_seed(seed: int) -> int:
-    """The seed as a Python int, refused when it is not an integer in [0, 2^63)."""
+    """The seed as a Python int, refused when it is not an integer in [0, 2^63).
+
+    Parameters
+    ----------
+    seed : int
+        The seed.
+
+    Returns
+    -------
+    int
+        The seed.
+
+    Raises
+    ------
+    ParameterError
+        When it is not an integer in range.
+    """
     from core.errors import ParameterError
 
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
@@ -52,7 +68,18 @@ def check_seed(seed: int) -> int:
 
 @njit(cache=True)
 def mix64(x):
-    """splitmix64: a bijective avalanche mix of one 64-bit word."""
+    """splitmix64: a bijective avalanche mix of one 64-bit word.
+
+    Parameters
+    ----------
+    x : uint64
+        The word.
+
+    Returns
+    -------
+    uint64
+        Its mix.
+    """
     z = x + _GOLDEN
     z = (z ^ (z >> _S30)) * _M1
     z = (z ^ (z >> _S27)) * _M2
@@ -61,7 +88,22 @@ def mix64(x):
 
 @njit(cache=True)
 def stream_key(seed, stream, a, b):
-    """The key of one family of draws, e.g. (seed, STREAM_PERTURB, ply, fiber)."""
+    """The key of one family of draws, e.g. (seed, STREAM_PERTURB, ply, fiber).
+
+    Parameters
+    ----------
+    seed : int
+        The yarn's seed.
+    stream : int
+        The family's stream id (``STREAM_*``).
+    a, b : int
+        The family's coordinates, e.g. ply and fiber.
+
+    Returns
+    -------
+    uint64
+        The key.
+    """
     h = mix64(np.uint64(seed))
     h = mix64(h ^ np.uint64(stream))
     h = mix64(h ^ np.uint64(a))
@@ -70,12 +112,38 @@ def stream_key(seed, stream, a, b):
 
 @njit(cache=True)
 def uniform(key, k):
-    """Draw number ``k`` of the family ``key``: uniform on [0, 1) with 53 bits."""
+    """Draw number ``k`` of the family ``key``: uniform on [0, 1) with 53 bits.
+
+    Parameters
+    ----------
+    key : uint64
+        The family (:func:`stream_key`).
+    k : int
+        The counter.
+
+    Returns
+    -------
+    float
+        The draw.
+    """
     return np.float64(mix64(key ^ (np.uint64(k) * _M1)) >> _S11) * _TWO_M53
 
 
 @njit(cache=True)
 def uniform_pair(key, k):
-    """Two uniforms on [0, 1) from one hash (24 and 40 bits): event test and value."""
+    """Two uniforms on [0, 1) from one hash (24 and 40 bits): event test and value.
+
+    Parameters
+    ----------
+    key : uint64
+        The family (:func:`stream_key`).
+    k : int
+        The counter.
+
+    Returns
+    -------
+    tuple of float
+        (test, value).
+    """
     h = mix64(key ^ (np.uint64(k) * _M1))
     return np.float64(h >> _S40) * _TWO_M24, np.float64(h & _LOW40) * _TWO_M40

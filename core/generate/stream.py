@@ -131,7 +131,18 @@ class YarnPlan:
         return curves[keep], lo[keep].astype(np.int64), hi[keep].astype(np.int64)
 
     def points(self, p0: int, p1: int) -> np.ndarray:
-        """Points number p0 .. p1-1 of the yarn (in output order), shape (p1 - p0, 3)."""
+        """Points number p0 .. p1-1 of the yarn (in output order).
+
+        Parameters
+        ----------
+        p0, p1 : int
+            The point range.
+
+        Returns
+        -------
+        ndarray, shape (p1 - p0, 3)
+            The points.
+        """
         out = np.empty((p1 - p0, 3))
         if p1 <= p0:
             return out
@@ -147,7 +158,23 @@ class YarnPlan:
         return out
 
     def stream(self, max_points: int = DEFAULT_CHUNK) -> CurveStream:
-        """The yarn as a :class:`~core.curves.CurveStream` of chunks of at most ``max_points``."""
+        """The yarn as a :class:`~core.curves.CurveStream` of chunks of at most ``max_points``.
+
+        Parameters
+        ----------
+        max_points : int
+            The largest chunk.
+
+        Returns
+        -------
+        CurveStream
+            The yarn, replayable.
+
+        Raises
+        ------
+        ParameterError
+            When ``max_points`` is not a positive integer.
+        """
         if not isinstance(max_points, (int, np.integer)) or max_points < 1:
             raise ParameterError(f"max_points must be a positive integer, got {max_points!r}")
         total, step = self.n_points, int(max_points)
@@ -159,7 +186,13 @@ class YarnPlan:
         return CurveStream(self.counts, chunks)
 
     def collect(self) -> Curves:
-        """The whole yarn in memory, with ``ply`` and ``kind`` per curve."""
+        """The whole yarn in memory, with ``ply`` and ``kind`` per curve.
+
+        Returns
+        -------
+        Curves
+            Every curve of the yarn.
+        """
         return Curves(self.points(0, self.n_points), self.offsets, ply=self.ply, kind=self.kind)
 
 
@@ -196,8 +229,28 @@ def plan_yarn(params: YarnParams, sample: Sample, seed: int = 0,
     authors' generator wrote (``tests/data/*_seed1.txt.gz``) carry none: their
     regular fibers follow Eq. 3 exactly and their hairs are exact lines.
 
-    Raises :class:`~core.errors.ParameterError` for a bad seed or a yarn of
-    more than ``max_vertices`` vertices.
+    Parameters
+    ----------
+    params : YarnParams
+        The yarn.
+    sample : Sample
+        Its length and vertex spacing.
+    seed : int
+        The seed of every draw.
+    max_vertices : int
+        The largest yarn planned.
+    perturb : bool
+        Apply the random radial perturbation.
+
+    Returns
+    -------
+    YarnPlan
+        Every curve's vertex count; points on demand.
+
+    Raises
+    ------
+    ParameterError
+        For a bad seed or a yarn of more than ``max_vertices`` vertices.
     """
     seed = check_seed(seed)
     _check_request(params, sample, max_vertices)
@@ -225,13 +278,41 @@ def generate(params: YarnParams, sample: Sample, seed: int = 0,
 
     Equal, point for point, to ``plan_yarn(params, sample, seed).stream(c).collect()``
     for any chunk size ``c``.
+
+    Parameters
+    ----------
+    params : YarnParams
+        The yarn.
+    sample : Sample
+        Its length and vertex spacing.
+    seed : int
+        The seed of every draw.
+    max_vertices : int
+        The largest yarn generated in memory.
+    perturb : bool
+        Apply the random radial perturbation.
+
+    Returns
+    -------
+    Curves
+        Every curve of the yarn.
     """
     return plan_yarn(params, sample, seed, max_vertices, perturb).collect()
 
 
 def fiber_kinds(plan: YarnPlan) -> np.ndarray:
-    """Per curve of a straight yarn's plan: REGULAR, HAIR or LOOP (a regular fiber with at
-    least one loop flyaway), as :mod:`core.curves` codes them (uint8)."""
+    """Per curve of a straight yarn's plan: REGULAR, HAIR or LOOP, as :mod:`core.curves` codes them.
+
+    Parameters
+    ----------
+    plan : YarnPlan
+        The plan.
+
+    Returns
+    -------
+    ndarray of uint8
+        One code per curve; LOOP is a regular fiber with at least one loop flyaway.
+    """
     kinds = np.asarray(plan.kind, np.uint8).copy()
     regular = np.flatnonzero(kinds == REGULAR)
     fiber = plan.ply[regular].astype(np.int64) * plan.params.fibers_per_ply + plan.index[regular]

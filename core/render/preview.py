@@ -73,7 +73,18 @@ class PreviewOptions(BaseModel):
 
     @classmethod
     def of(cls, options: dict[str, Any]) -> PreviewOptions:
-        """Validated options; a bad one raises :class:`~core.errors.ParameterError` naming it."""
+        """Validated options; a bad one raises :class:`~core.errors.ParameterError` naming it.
+
+        Parameters
+        ----------
+        options : dict
+            Option values by name; the rest take their defaults.
+
+        Returns
+        -------
+        PreviewOptions
+            The options.
+        """
         from core.params_io import validation_message
 
         try:
@@ -82,6 +93,18 @@ class PreviewOptions(BaseModel):
             raise ParameterError(f"preview option {validation_message(exc)}") from None
 
     def rgb(self, field: str) -> tuple[float, float, float]:
+        """A colour option as sRGB components.
+
+        Parameters
+        ----------
+        field : str
+            ``color`` or ``background``.
+
+        Returns
+        -------
+        tuple of float
+            (r, g, b) in [0, 1].
+        """
         h = getattr(self, field)
         return tuple(int(h[i:i + 2], 16) / 255 for i in (1, 3, 5))
 
@@ -92,9 +115,22 @@ def preview_cache_key(params: YarnParams, *, variant: str | None = None, **optio
     It hashes the parameter set, the options with their defaults filled in
     (so ``width=512`` and no width name the same picture, and so do
     ``"#E8DCC8"`` and ``"#e8dcc8"``), the generator's version,
-    :data:`RENDER_VERSION` and Mitsuba's version. ``variant`` is accepted, so
-    that the arguments of :func:`render_preview` can be passed as they are,
-    and ignored: the variants differ only in their Monte Carlo noise.
+    :data:`RENDER_VERSION` and Mitsuba's version.
+
+    Parameters
+    ----------
+    params : YarnParams
+        The yarn.
+    variant : str, optional
+        Accepted, so that the arguments of :func:`render_preview` can be passed
+        as they are, and ignored: the variants differ only in their Monte Carlo noise.
+    **options
+        Those of :class:`PreviewOptions`.
+
+    Returns
+    -------
+    str
+        The hex digest.
     """
     from core.generate import GENERATOR_VERSION
 
@@ -118,10 +154,21 @@ def _use_variant(variant: str | None) -> str:
 
 
 def render_image(params: YarnParams, *, variant: str | None = None, **options: Any) -> np.ndarray:
-    """Render the preview of ``params`` and return it as linear RGB, shape (height, width, 3).
+    """Render the preview of ``params`` as linear RGB.
 
-    ``options`` are those of :class:`PreviewOptions`; ``variant`` is a Mitsuba
-    variant (default: :func:`~core.render.variant.choose_variant`).
+    Parameters
+    ----------
+    params : YarnParams
+        The yarn.
+    variant : str, optional
+        A Mitsuba variant (default: :func:`~core.render.variant.choose_variant`).
+    **options
+        Those of :class:`PreviewOptions`.
+
+    Returns
+    -------
+    ndarray, shape (height, width, 3)
+        The image.
     """
     import mitsuba as mi
 
@@ -154,7 +201,18 @@ def render_image(params: YarnParams, *, variant: str | None = None, **options: A
 
 
 def encode_png(rgb: np.ndarray) -> bytes:
-    """Linear RGB (height, width, 3) as an 8-bit sRGB PNG, encoded by Mitsuba's Bitmap."""
+    """Linear RGB as an 8-bit sRGB PNG, encoded by Mitsuba's Bitmap.
+
+    Parameters
+    ----------
+    rgb : ndarray, shape (height, width, 3)
+        The image, linear RGB.
+
+    Returns
+    -------
+    bytes
+        The PNG.
+    """
     import mitsuba as mi
 
     if not mi.variant():
@@ -181,6 +239,11 @@ def render_preview(params: YarnParams, *, variant: str | None = None, **options:
         ``length`` (cm, default 1), ``seed``, ``spacing``, ``width`` (512), ``height`` (256),
         ``spp`` (32), ``color``, ``background``, ``fiber_radius``.
 
+    Returns
+    -------
+    bytes
+        The PNG.
+
     Raises
     ------
     ParameterError
@@ -190,7 +253,27 @@ def render_preview(params: YarnParams, *, variant: str | None = None, **options:
 
 
 def stack_images(images: list[np.ndarray], gap: int = 4, background: str = "#15171b") -> np.ndarray:
-    """Images of one width stacked top to bottom, ``gap`` pixels of ``background`` between them."""
+    """Images of one width stacked top to bottom, ``gap`` pixels of ``background`` between them.
+
+    Parameters
+    ----------
+    images : list of ndarray
+        Linear RGB images of one width.
+    gap : int
+        Pixels between them.
+    background : str
+        The gap's sRGB colour, ``#rrggbb``.
+
+    Returns
+    -------
+    ndarray
+        The stacked image.
+
+    Raises
+    ------
+    ParameterError
+        When the widths differ.
+    """
     if not images:
         raise ParameterError("no images to stack")
     widths = {im.shape[1] for im in images}

@@ -64,6 +64,18 @@ def frame_yarn(length: float, radius: float, width: int, height: int) -> Framing
 
     The view spans ``LENGTH_SHOWN * length`` across, or more when the yarn's
     diameter would otherwise not fit in ``RADIUS_FILL`` of the image height.
+
+    Parameters
+    ----------
+    length, radius : float
+        The yarn's sample length and bounding radius, cm.
+    width, height : int
+        The film, pixels.
+
+    Returns
+    -------
+    Framing
+        The camera's distance and the half extents it sees.
     """
     aspect = width / height
     half_width = max(0.5 * LENGTH_SHOWN * length, radius / RADIUS_FILL * aspect)
@@ -72,13 +84,35 @@ def frame_yarn(length: float, radius: float, width: int, height: int) -> Framing
 
 
 def srgb_to_linear(rgb: tuple[float, float, float]) -> list[float]:
-    """sRGB-encoded components in [0, 1] to linear ones (the IEC 61966-2-1 transfer curve)."""
+    """sRGB-encoded components in [0, 1] to linear ones (the IEC 61966-2-1 transfer curve).
+
+    Parameters
+    ----------
+    rgb : tuple of float
+        The sRGB components.
+
+    Returns
+    -------
+    list of float
+        The linear components.
+    """
     c = np.asarray(rgb, dtype=np.float64)
     return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4).tolist()
 
 
 def yarn_material(color: tuple[float, float, float]) -> dict:
-    """The fiber BSDF (see the module docstring) for an sRGB ``color`` in [0, 1]."""
+    """The fiber BSDF (see the module docstring) for an sRGB ``color`` in [0, 1].
+
+    Parameters
+    ----------
+    color : tuple of float
+        The fibers' sRGB colour.
+
+    Returns
+    -------
+    dict
+        The BSDF's Mitsuba dictionary.
+    """
     return {"type": "principled",
             "base_color": {"type": "rgb", "value": srgb_to_linear(color)},
             "roughness": 0.55, "specular": 0.5, "sheen": 0.6}
@@ -87,6 +121,8 @@ def yarn_material(color: tuple[float, float, float]) -> dict:
 def build_scene(curve_file: str, *, length: float, radius: float, width: int, height: int, spp: int,
                 color: tuple[float, float, float], seed: int = 0) -> dict:
     """The scene dictionary of a yarn preview, for ``mitsuba.load_dict``.
+
+    A Mitsuba variant must be set before calling (the transforms are Mitsuba objects).
 
     Parameters
     ----------
@@ -101,7 +137,10 @@ def build_scene(curve_file: str, *, length: float, radius: float, width: int, he
     seed : int
         Seed of the pixel sampler.
 
-    A Mitsuba variant must be set before calling (the transforms are Mitsuba objects).
+    Returns
+    -------
+    dict
+        The scene.
     """
     import mitsuba as mi
 

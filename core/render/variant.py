@@ -41,14 +41,31 @@ _probed: dict[str, bool] = {}
 
 
 def available_variants() -> list[str]:
-    """The RGB variants the installed Mitsuba was compiled with (whether or not they run here)."""
+    """The RGB variants the installed Mitsuba was compiled with (whether or not they run here).
+
+    Returns
+    -------
+    list of str
+        The variants' names.
+    """
     import mitsuba as mi
 
     return [v for v in RGB_VARIANTS if v in mi.variants()]
 
 
 def probe_variant(variant: str) -> bool:
-    """Whether ``variant`` renders a correct tiny image in a child process (cached per process)."""
+    """Whether ``variant`` renders a correct tiny image in a child process (cached per process).
+
+    Parameters
+    ----------
+    variant : str
+        A Mitsuba variant.
+
+    Returns
+    -------
+    bool
+        True when it works here.
+    """
     if variant not in _probed:
         try:
             done = subprocess.run([sys.executable, "-c", _PROBE, variant], capture_output=True, text=True,
@@ -65,6 +82,16 @@ def choose_variant(preferred: tuple[str, ...] = DEFAULT_VARIANTS) -> str:
     The environment variable ``YARNFIT_MITSUBA_VARIANT`` overrides ``preferred``
     with one variant; it is probed like the others, so a variant that would
     crash is refused with a message instead.
+
+    Parameters
+    ----------
+    preferred : tuple of str
+        The candidates, in order.
+
+    Returns
+    -------
+    str
+        The variant.
 
     Raises
     ------

@@ -54,7 +54,24 @@ class CentreCurves:
         return float(self.lengths.sum())
 
     def curve(self, i: int) -> tuple[np.ndarray, np.ndarray, float, bool]:
-        """Points, vertex arc lengths, length and closedness of curve ``i``."""
+        """Points, vertex arc lengths, length and closedness of curve ``i``.
+
+        Parameters
+        ----------
+        i : int
+            The curve.
+
+        Returns
+        -------
+        points : ndarray, shape (n, 3)
+            Its vertices.
+        cumulative : ndarray
+            Each vertex's arc length.
+        length : float
+            Its length, the closing segment included for a loop.
+        closed : bool
+            Whether it is a loop.
+        """
         a, b = self.curves.offsets[i], self.curves.offsets[i + 1]
         return self.curves.points[a:b], self.cumulative[a:b], float(self.lengths[i]), bool(self.closed[i])
 
@@ -74,9 +91,19 @@ def check_curves(curves: Curves, closed: np.ndarray, name: str = "curves") -> No
     (a zero-length segment, also the closing one of a loop), and curves of
     zero length.
 
+    Parameters
+    ----------
+    curves : Curves
+        Yarn centre polylines.
+    closed : ndarray of bool
+        Which curves are loops.
+    name : str
+        How error messages name the input.
+
     Raises
     ------
     FormatError
+        For the first offending curve.
     """
     n = len(curves)
     if n == 0:
@@ -144,6 +171,11 @@ def centre_curves(curves: Curves, closed=None, name: str = "curves") -> CentreCu
     name : str
         How error messages name the input.
 
+    Returns
+    -------
+    CentreCurves
+        The curves with their arc lengths.
+
     Raises
     ------
     FormatError
@@ -184,6 +216,11 @@ def resample(points: np.ndarray, cumulative: np.ndarray, length: float, closed: 
     closed : bool
     spacing : float
         Largest step wanted.
+
+    Returns
+    -------
+    ndarray, shape (M + 1, 3)
+        The resampled points.
     """
     m = max(1, math.ceil(length / spacing - 1e-9))
     s = np.arange(m + 1) * (length / m)
@@ -200,7 +237,25 @@ def resample(points: np.ndarray, cumulative: np.ndarray, length: float, closed: 
 
 
 def check_spacing(spacing, name: str = "spacing") -> float:
-    """``spacing`` as a float, refused (:class:`~core.errors.ParameterError`) unless positive and finite."""
+    """``spacing`` as a float, refused unless positive and finite.
+
+    Parameters
+    ----------
+    spacing : float
+        The value.
+    name : str
+        How the error names it.
+
+    Returns
+    -------
+    float
+        The spacing.
+
+    Raises
+    ------
+    ParameterError
+        When it is not a positive finite number.
+    """
     if isinstance(spacing, bool) or not isinstance(spacing, (int, float, np.floating, np.integer)):
         raise ParameterError(f"{name} must be a number, got {spacing!r}")
     spacing = float(spacing)
@@ -218,6 +273,25 @@ def load_centre_curves(source, spacing: float, name: str | None = None) -> Curve
     apart (at most :data:`MAX_SAMPLES_PER_SEGMENT`). Control points are
     checked first, so a degenerate input is reported by control point.
     Other formats are read as polylines.
+
+    Parameters
+    ----------
+    source : str, Path or bytes
+        The curve file or its contents.
+    spacing : float
+        The vertex spacing wanted.
+    name : str, optional
+        How error messages name the input.
+
+    Returns
+    -------
+    Curves
+        The polylines.
+
+    Raises
+    ------
+    FormatError
+        For an unreadable file or degenerate curves.
     """
     from core.formats import detect_format, read_curves
     from core.formats._io import load_source

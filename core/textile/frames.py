@@ -61,7 +61,17 @@ def _unit(v: np.ndarray) -> np.ndarray:
 def tangents(points: np.ndarray, closed: bool = False) -> np.ndarray:
     """Unit tangents at the vertices: central differences (one-sided at the ends of an open curve).
 
-    ``points`` of a closed curve hold each vertex once.
+    Parameters
+    ----------
+    points : ndarray, shape (M, 3)
+        The polyline; a closed curve holds each vertex once.
+    closed : bool
+        Whether it is a loop.
+
+    Returns
+    -------
+    ndarray, shape (M, 3)
+        The unit tangents.
     """
     p = np.asarray(points, np.float64)
     if closed:
@@ -83,6 +93,16 @@ def initial_normal(tangent: np.ndarray) -> np.ndarray:
 
     For a tangent along z this is the x axis, so a straight yarn along z keeps
     its own x and y axes as normal and binormal.
+
+    Parameters
+    ----------
+    tangent : ndarray, shape (3,)
+        A unit tangent.
+
+    Returns
+    -------
+    ndarray, shape (3,)
+        The normal.
     """
     t = np.asarray(tangent, np.float64)
     e = np.zeros(3)

@@ -61,7 +61,20 @@ STREAM_TEXTILE = 16  # stream id of the per-curve seeds (apart from core.generat
 
 
 def yarn_seed(seed: int, curve: int) -> int:
-    """The seed of the yarn on curve ``curve``: a splitmix64 hash of (seed, curve), in [0, 2^63)."""
+    """The seed of the yarn on curve ``curve``: a splitmix64 hash of (seed, curve), in [0, 2^63).
+
+    Parameters
+    ----------
+    seed : int
+        The textile's seed.
+    curve : int
+        The centre curve.
+
+    Returns
+    -------
+    int
+        The yarn's seed.
+    """
     key = stream_key(np.uint64(check_seed(seed)), np.uint64(STREAM_TEXTILE), np.uint64(curve), np.uint64(0))
     return int(key) & MAX_SEED
 
@@ -84,7 +97,27 @@ class Carrier:
 
 
 def carrier(centre: CentreCurves, c: int, frame_spacing: float) -> Carrier:
-    """Resample centre curve ``c`` (step at most ``frame_spacing``) and frame it."""
+    """Resample centre curve ``c`` (step at most ``frame_spacing``) and frame it.
+
+    Parameters
+    ----------
+    centre : CentreCurves
+        The centre curves.
+    c : int
+        The curve.
+    frame_spacing : float
+        The largest step.
+
+    Returns
+    -------
+    Carrier
+        The resampled curve and its rotation-minimising frames.
+
+    Raises
+    ------
+    FormatError
+        When the curve cannot be framed.
+    """
     pts, cum, length, closed = centre.curve(c)
     table = resample(pts, cum, length, closed, frame_spacing)
     body = table[:-1] if closed else table
@@ -175,22 +208,75 @@ class Textile:
         return self._last["key"]
 
     def sample(self, c: int) -> Sample:
-        """The straight sample of the yarn on curve ``c``: its length, the spacing."""
+        """The straight sample of the yarn on curve ``c``: its length, the spacing.
+
+        Parameters
+        ----------
+        c : int
+            The curve.
+
+        Returns
+        -------
+        Sample
+            The sample.
+
+        Raises
+        ------
+        ParameterError
+            When the curve is too long for one sample.
+        """
         return _sample(float(self.centre.lengths[c]), self.spacing, c)
 
     def yarn_plan(self, c: int) -> YarnPlan:
-        """The straight yarn (Algorithm 1) that is bent onto curve ``c``."""
+        """The straight yarn (Algorithm 1) that is bent onto curve ``c``.
+
+        Parameters
+        ----------
+        c : int
+            The curve.
+
+        Returns
+        -------
+        YarnPlan
+            The yarn's plan.
+        """
         return plan_yarn(self.params, self.sample(c), yarn_seed(self.seed, c), perturb=self.perturb)
 
     def yarn(self, c: int) -> tuple[YarnPlan, Carrier]:
-        """The yarn plan and carrier of curve ``c`` (the last one asked for is kept)."""
+        """The yarn plan and carrier of curve ``c`` (the last one asked for is kept).
+
+        Parameters
+        ----------
+        c : int
+            The curve.
+
+        Returns
+        -------
+        plan : YarnPlan
+            The straight yarn.
+        carrier : Carrier
+            What it is bent onto.
+        """
         if self._last.get("curve") != c:
             self._last.update(curve=c, plan=self.yarn_plan(c),
                               carrier=carrier(self.centre, c, self.frame_spacing))
         return self._last["plan"], self._last["carrier"]
 
     def curve_points(self, c: int, lo: int, hi: int) -> np.ndarray:
-        """Vertices ``lo .. hi-1`` of the yarn on curve ``c`` (that yarn's own numbering)."""
+        """Vertices ``lo .. hi-1`` of the yarn on curve ``c`` (that yarn's own numbering).
+
+        Parameters
+        ----------
+        c : int
+            The curve.
+        lo, hi : int
+            The vertex range.
+
+        Returns
+        -------
+        ndarray, shape (hi - lo, 3)
+            The bent vertices.
+        """
         plan, car = self.yarn(c)
         if not 0 <= lo <= hi <= plan.n_points:
             raise ParameterError(f"curve {c}: vertices {lo}..{hi} are outside its yarn's {plan.n_points}")
@@ -241,7 +327,18 @@ class TextilePlan:
         return len(self.counts)
 
     def points(self, p0: int, p1: int) -> np.ndarray:
-        """Output vertices ``p0 .. p1-1``, shape ``(p1 - p0, 3)``."""
+        """Output vertices ``p0 .. p1-1``.
+
+        Parameters
+        ----------
+        p0, p1 : int
+            The vertex range, in output order.
+
+        Returns
+        -------
+        ndarray, shape (p1 - p0, 3)
+            The vertices.
+        """
         p0, p1 = max(0, int(p0)), min(int(p1), self.n_points)
         if p1 <= p0:
             return np.empty((0, 3))
@@ -256,7 +353,18 @@ class TextilePlan:
         return parts[0] if len(parts) == 1 else np.concatenate(parts)
 
     def stream(self, max_points: int = DEFAULT_CHUNK) -> CurveStream:
-        """All fibers as a :class:`~core.curves.CurveStream` of chunks of at most ``max_points``."""
+        """All fibers as a :class:`~core.curves.CurveStream` of chunks of at most ``max_points``.
+
+        Parameters
+        ----------
+        max_points : int
+            The largest chunk.
+
+        Returns
+        -------
+        CurveStream
+            The fibers, replayable.
+        """
         step, total = check_chunk(max_points), self.n_points
 
         def chunks() -> Iterator[np.ndarray]:
@@ -266,13 +374,35 @@ class TextilePlan:
         return CurveStream(self.counts, chunks)
 
     def collect(self) -> Curves:
-        """All fibers in memory, with ``ply`` and ``kind`` per curve."""
+        """All fibers in memory, with ``ply`` and ``kind`` per curve.
+
+        Returns
+        -------
+        Curves
+            Every fiber.
+        """
         offsets = np.concatenate([[0], np.cumsum(self.counts)]).astype(np.int64)
         return Curves(self.points(0, self.n_points), offsets, ply=self.ply, kind=self.kind)
 
 
 def check_chunk(max_points) -> int:
-    """``max_points`` as an int, refused unless a positive integer."""
+    """``max_points`` as an int, refused unless a positive integer.
+
+    Parameters
+    ----------
+    max_points : int
+        The value.
+
+    Returns
+    -------
+    int
+        The value.
+
+    Raises
+    ------
+    ParameterError
+        When it is not a positive integer.
+    """
     if isinstance(max_points, bool) or not isinstance(max_points, (int, np.integer)) or max_points < 1:
         raise ParameterError(f"max_points must be a positive integer, got {max_points!r}")
     return int(max_points)
@@ -328,6 +458,11 @@ def plan_textile(curves: Curves | CentreCurves, params: YarnParams, *, spacing: 
     max_vertices : int
         Refuse a textile of more vertices than this.
 
+    Returns
+    -------
+    TextilePlan
+        Every fiber's vertex count; points on demand.
+
     Raises
     ------
     FormatError
@@ -366,7 +501,22 @@ def plan_textile(curves: Curves | CentreCurves, params: YarnParams, *, spacing: 
 def make_textile(curves: Curves | CentreCurves, params: YarnParams, *, spacing: float = DEFAULT_SPACING,
                  seed: int = 0, closed=None, scale=None, perturb: bool = False,
                  frame_spacing: float | None = None) -> Textile:
-    """Check the centre curves and settings (see :func:`plan_textile`); generate nothing."""
+    """Check the centre curves and settings (see :func:`plan_textile`); generate nothing.
+
+    Parameters
+    ----------
+    curves : Curves or CentreCurves
+        Yarn centre polylines.
+    params : YarnParams
+        The yarn model.
+    spacing, seed, closed, scale, perturb, frame_spacing
+        As for :func:`plan_textile`.
+
+    Returns
+    -------
+    Textile
+        The checked curves and settings.
+    """
     if not isinstance(params, YarnParams):
         raise ParameterError(f"params must be a YarnParams, got {type(params).__name__}")
     spacing = check_spacing(spacing, "spacing")
@@ -384,7 +534,21 @@ def populate_stream(curves: Curves | CentreCurves, params: YarnParams, *, spacin
                     max_vertices: int = DEFAULT_MAX_VERTICES) -> CurveStream:
     """Every fiber of every yarn curve as a stream (bounded memory; counts known first).
 
-    See :func:`plan_textile` for the parameters; ``max_points`` bounds a chunk.
+    Parameters
+    ----------
+    curves : Curves or CentreCurves
+        Yarn centre polylines.
+    params : YarnParams
+        The yarn model.
+    spacing, seed, closed, scale, perturb, frame_spacing, max_vertices
+        As for :func:`plan_textile`.
+    max_points : int
+        The largest chunk.
+
+    Returns
+    -------
+    CurveStream
+        Every fiber.
     """
     plan = plan_textile(curves, params, spacing=spacing, seed=seed, closed=closed, scale=scale,
                         perturb=perturb, frame_spacing=frame_spacing, max_vertices=max_vertices)
@@ -397,6 +561,20 @@ def populate(curves: Curves | CentreCurves, params: YarnParams, *, spacing: floa
     """Every fiber of every yarn curve in memory, with ``ply`` and ``kind`` (small textiles).
 
     Equal, point for point, to :func:`populate_stream` collected.
+
+    Parameters
+    ----------
+    curves : Curves or CentreCurves
+        Yarn centre polylines.
+    params : YarnParams
+        The yarn model.
+    spacing, seed, closed, scale, perturb, frame_spacing, max_vertices
+        As for :func:`plan_textile`.
+
+    Returns
+    -------
+    Curves
+        Every fiber.
     """
     return plan_textile(curves, params, spacing=spacing, seed=seed, closed=closed, scale=scale,
                         perturb=perturb, frame_spacing=frame_spacing, max_vertices=max_vertices).collect()

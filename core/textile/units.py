@@ -73,12 +73,34 @@ class Unit:
         return self.stop - self.start
 
     def to_json(self) -> dict:
-        """A JSON-able description (``Unit.from_json`` reads it back)."""
+        """A JSON-able description (``Unit.from_json`` reads it back).
+
+        Returns
+        -------
+        dict
+            The unit's fields.
+        """
         return {"version": UNIT_VERSION, **asdict(self)}
 
     @classmethod
     def from_json(cls, data: dict) -> Unit:
-        """The unit a :meth:`to_json` object describes; refuses anything else."""
+        """The unit a :meth:`to_json` object describes; refuses anything else.
+
+        Parameters
+        ----------
+        data : dict
+            The object.
+
+        Returns
+        -------
+        Unit
+            The unit.
+
+        Raises
+        ------
+        ParameterError
+            When ``data`` does not describe a unit.
+        """
         if not isinstance(data, dict) or data.get("version") != UNIT_VERSION:
             raise ParameterError(f"not a version-{UNIT_VERSION} work unit description")
         names = [f for f in cls.__dataclass_fields__]
@@ -117,6 +139,18 @@ def split_plan(plan: TextilePlan, target_vertices: int) -> list[Unit]:
     Whole yarns are grouped while their sum stays within the target; a yarn
     above the target is cut into ``ceil(n / target)`` pieces at fiber starts,
     each within the target plus one fiber.
+
+    Parameters
+    ----------
+    plan : TextilePlan
+        The textile.
+    target_vertices : int
+        Vertices per unit wanted.
+
+    Returns
+    -------
+    list of Unit
+        Covering the plan's vertices in order.
     """
     target = check_chunk(target_vertices)
     off = plan.yarn_offsets
@@ -147,9 +181,25 @@ def plan_units(curves: Curves | CentreCurves, params: YarnParams, spacing: float
                target_vertices: int = 50_000_000, **options) -> list[Unit]:
     """Split the population of ``curves`` into independent units of about ``target_vertices``.
 
-    ``options`` are those of :func:`~core.textile.populate.plan_textile`
-    (``seed``, ``closed``, ``scale``, ``perturb``, ``frame_spacing``,
-    ``max_vertices``); a worker must compute each unit with the same ones.
+    Parameters
+    ----------
+    curves : Curves or CentreCurves
+        Yarn centre polylines.
+    params : YarnParams
+        The yarn model.
+    spacing : float
+        Vertex spacing along each fiber (cm).
+    target_vertices : int
+        Vertices per unit wanted.
+    **options
+        Those of :func:`~core.textile.populate.plan_textile` (``seed``,
+        ``closed``, ``scale``, ``perturb``, ``frame_spacing``,
+        ``max_vertices``); a worker must compute each unit with the same ones.
+
+    Returns
+    -------
+    list of Unit
+        The units.
     """
     return split_plan(plan_textile(curves, params, spacing=spacing, **options), target_vertices)
 
@@ -157,9 +207,22 @@ def plan_units(curves: Curves | CentreCurves, params: YarnParams, spacing: float
 def unit_chunks(textile: Textile, unit: Unit, max_points: int = DEFAULT_CHUNK) -> Iterator[np.ndarray]:
     """The unit's vertices in ``(k, 3)`` blocks of at most ``max_points``, computed alone.
 
-    ``textile`` is :func:`~core.textile.populate.make_textile` of the same
-    curves and settings the unit was planned with (only the unit's own yarns
-    are generated).
+    Only the unit's own yarns are generated.
+
+    Parameters
+    ----------
+    textile : Textile
+        :func:`~core.textile.populate.make_textile` of the same curves and
+        settings the unit was planned with.
+    unit : Unit
+        The unit.
+    max_points : int
+        The largest block.
+
+    Yields
+    ------
+    ndarray, shape (k, 3)
+        The unit's vertices, in order.
 
     Raises
     ------
