@@ -34,6 +34,18 @@ def _sample(args: argparse.Namespace, file_sample: Sample | None) -> Sample:
 
 
 def run_generate(args: argparse.Namespace) -> int:
+    """``yarnfit generate``: write the fibers of a straight yarn.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+    """
     from core.export import export
     from core.generate import plan_yarn
     from core.params_io import load_params

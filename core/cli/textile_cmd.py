@@ -10,6 +10,18 @@ from core.cli.output import add_output_arguments, default_yarn_id, output_format
 __all__ = ["register", "run_textile"]
 
 def run_textile(args: argparse.Namespace) -> int:
+    """``yarnfit textile``: write the fibers of every yarn curve of a textile.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+    """
     from core.export import export
     from core.params_io import load_params
     from core.textile import load_centre_curves, plan_textile, split_plan

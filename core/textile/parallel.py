@@ -44,19 +44,54 @@ _FILE: GeometryFile | None = None   # the file the forked workers make parts of
 
 
 def default_jobs() -> int:
-    """The cores this process may run on."""
+    """The cores this process may run on.
+
+    Returns
+    -------
+    int
+        At least 1.
+    """
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
 def check_count(value, name: str = "jobs") -> int:
-    """``value`` as an int, refused (:class:`~core.errors.ParameterError`) unless a positive integer."""
+    """``value`` as an int, refused unless a positive integer.
+
+    Parameters
+    ----------
+    value : int
+        The value.
+    name : str
+        How the error names it.
+
+    Returns
+    -------
+    int
+        The value.
+
+    Raises
+    ------
+    ParameterError
+        When it is not a positive integer.
+    """
     if isinstance(value, bool) or not isinstance(value, int) or value < 1:
         raise ParameterError(f"{name} must be a positive integer, got {value!r}")
     return value
 
 
 def unit_vertices(file: GeometryFile) -> int:
-    """The default vertices per work unit for ``file``'s format."""
+    """The default vertices per work unit for ``file``'s format.
+
+    Parameters
+    ----------
+    file : GeometryFile
+        The file to write.
+
+    Returns
+    -------
+    int
+        BINARY_UNIT where the format fixes the file size, else TEXT_UNIT.
+    """
     return BINARY_UNIT if file.size is not None else TEXT_UNIT
 
 
@@ -120,10 +155,31 @@ def _ordered(pool, ranges, jobs: int, directory: str) -> Iterator[tuple[tuple[in
 
 def write_units(dest, file: GeometryFile, units: Sequence[Unit], jobs: int,
                 progress: Callable[[int], None] | None = None) -> int:
-    """Write ``file`` to ``dest`` (a path or a binary file) with its units made by ``jobs`` processes.
+    """Write ``file`` to ``dest`` with its units made by ``jobs`` processes.
 
-    ``units`` must cover the file's vertices in order (as :func:`~core.textile.units.split_plan`
-    makes them). Returns the bytes written; ``progress(k)`` is called with each unit's vertex count.
+    Parameters
+    ----------
+    dest : str, Path or binary file
+        Where to write.
+    file : GeometryFile
+        The file (:func:`core.export.export` of a textile plan).
+    units : sequence of Unit
+        Covering the file's vertices in order (as :func:`~core.textile.units.split_plan`
+        makes them).
+    jobs : int
+        Processes.
+    progress : callable(int), optional
+        Called with each unit's vertex count once it is written.
+
+    Returns
+    -------
+    int
+        The bytes written.
+
+    Raises
+    ------
+    ParameterError
+        When the units do not cover the file's vertices in order.
     """
     global _FILE
 
