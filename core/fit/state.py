@@ -181,13 +181,13 @@ def yarn_params(state: FitState) -> YarnParams:
     Returns
     -------
     YarnParams
-        R_ply = 2 rho and alpha_ply = 2 pi / k (Eq. 4), m capped at
-        the model's bound, alpha_ply = MAX_PITCH for untwisted plies, (e_X, e_Y)
-        from the density stage, epsilon and beta
-        clipped to [0, 0.5] and [0, 100], alpha = 2 pi / q and R_min, R_max, s
-        (Eqs. 2-3), and the flyaway fields; rho_loop is raised by the loops
-        on regular fibers too small to be seen, 1 / ``loop_share`` - 1 of
-        those counted.
+        R_ply = 2 rho and alpha_ply = 2 pi / k (Eq. 4; MAX_PITCH for untwisted
+        plies), m capped at the model's bound, (e_X, e_Y) from the density
+        stage, epsilon and beta clipped to [0, 0.5] and [0, 100],
+        alpha = 2 pi / q and R_min, R_max, s (Eqs. 2-3), and the flyaway
+        fields; rho_loop is raised by the loops on regular fibers too small to
+        be seen, 1 / ``loop_share`` - 1 times those counted (the share taken
+        as at least 0.5).
     """
     dens, mig, fa = state.density, state.migration, state.flyaway_fields
     k_ply, (ex, ey) = state.ply_wavenumber, state.ellipse
