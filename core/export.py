@@ -99,14 +99,15 @@ def geometry_of(source, yarn_ids: str | Sequence[str] = "yarn") -> Geometry:
     ``yarn_ids`` is one id for all curves, or, for a textile, one per yarn centre curve.
     """
     from core.generate import YarnPlan
-    from core.textile.populate import TextilePlan
 
-    if isinstance(source, TextilePlan):
+    if not isinstance(source, (YarnPlan, Curves)):
+        from core.textile.populate import TextilePlan  # only a textile's export loads the textile code
+
+        if not isinstance(source, TextilePlan):
+            raise TypeError(f"cannot export a {type(source).__name__} (a YarnPlan, TextilePlan or Curves)")
         ids, per_yarn = _yarn_index(yarn_ids, len(source.textile))
         return Geometry(source.counts, source.points, None, source.ply, source.fiber_kind,
                         source.yarn.astype(np.int64), per_yarn[source.yarn], ids)
-    if not isinstance(source, (YarnPlan, Curves)):
-        raise TypeError(f"cannot export a {type(source).__name__} (a YarnPlan, TextilePlan or Curves)")
     if not isinstance(yarn_ids, str):
         raise FormatError("yarn_ids: a straight yarn's curves take one yarn id")
     zeros = np.zeros(len(source.counts), np.int64)

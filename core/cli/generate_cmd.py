@@ -34,6 +34,9 @@ def _sample(args: argparse.Namespace, file_sample: Sample | None) -> Sample:
 
 
 def run_generate(args: argparse.Namespace) -> int:
+    from core.cli.numba_start import preload_cython_blas
+
+    preload_cython_blas()
     from core.export import export
     from core.generate import plan_yarn
     from core.params_io import load_params

@@ -1,4 +1,5 @@
-"""The command-line parser: built without numerical code, naming the formats the library has."""
+"""The command-line parser: built without numerical code, naming the formats the library has;
+what a command's help and a short generate import."""
 
 import subprocess
 import sys
@@ -27,3 +28,30 @@ def test_core_command_leaves_out_plugins_and_help_lists_them():
     assert "serve" not in core_only.format_help()
     assert "generate" in core_only.format_help()
     assert "serve" in build_parser(["-h", "generate"]).format_help()
+
+
+def _modules_after(argv: list[str], names: tuple[str, ...], cwd) -> list[str]:
+    """The modules among ``names`` loaded by a fresh process that ran ``yarnfit argv``."""
+    code = ("import contextlib, io, sys; from core.cli import main\n"
+            "with contextlib.redirect_stdout(io.StringIO()):\n"
+            "    try:\n        main(sys.argv[1:])\n    except SystemExit:\n        pass\n"
+            f"print(' '.join(m for m in {names!r} if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True,
+                         check=True, cwd=cwd)
+    return out.stdout.split()
+
+
+HEAVY = ("numpy", "numba", "scipy", "pydantic", "sqlalchemy", "fastapi", "celery", "core.model")
+
+
+def test_help_imports_no_numerical_or_database_code(tmp_path):
+    assert _modules_after(["--help"], HEAVY, tmp_path) == []
+    assert _modules_after(["generate", "--help"], HEAVY, tmp_path) == []
+
+
+def test_generate_imports_neither_scipy_linalg_nor_the_fitter_nor_textiles(tmp_path):
+    names = ("scipy.linalg", "scipy.signal", "sqlalchemy", "core.fit", "core.textile", "numba")
+    loaded = _modules_after(["generate", "cotton1", "--length", "0.05", "-q", "-o", "x.bcc"], names,
+                            tmp_path)
+    assert loaded == ["numba"]
+    assert (tmp_path / "x.bcc").stat().st_size > 64
