@@ -12,10 +12,15 @@
   listens on a free port rather than 8000, so that test runs can share a
   machine. ``./run.sh`` lines (which set up a venv or run this very suite)
   are checked to name a command run.sh has.
+* Every ``yarnfit`` command line in a fenced block of the README or of
+  ``docs/`` (not a synopsis with ``[optional]`` parts) is accepted by the
+  command-line parser as written, and the examples of docs/cli.md run as
+  written, but for the long ones (:data:`CLI_MD_NOT_RUN`).
 """
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import shlex
@@ -106,10 +111,10 @@ def test_readme_is_short():
     assert README.stat().st_size <= README_MAX_BYTES
 
 
-def readme_blocks() -> list[tuple[str, list[str]]]:
-    """(language, commands) per fenced block; continued lines joined, comments dropped."""
+def readme_blocks(doc: Path = README) -> list[tuple[str, list[str]]]:
+    """(language, commands) per fenced block of ``doc``; continued lines joined, comments dropped."""
     blocks = []
-    for lang, body in re.findall(r"^```(\w*)\n(.*?)^```", README.read_text(), re.M | re.S):
+    for lang, body in re.findall(r"^```(\w*)\n(.*?)^```", doc.read_text(), re.M | re.S):
         if lang == "python":
             blocks.append((lang, [body]))
             continue
@@ -119,9 +124,44 @@ def readme_blocks() -> list[tuple[str, list[str]]]:
     return blocks
 
 
-def _commands(first_word: str) -> list[str]:
-    return [c for lang, cmds in readme_blocks() if lang == "sh" for c in cmds
+def _commands(first_word: str, doc: Path = README) -> list[str]:
+    return [c for lang, cmds in readme_blocks(doc) if lang == "sh" for c in cmds
             if c.split()[0] == first_word]
+
+
+#: A ``yarnfit`` call inside a shell line, up to a pipe, a closing ``)`` or the line's end.
+YARNFIT_CALL = re.compile(r"(?:^|[\s(])yarnfit\s+([^|)]*)")
+DOCS = (README, *sorted((ROOT / "docs").glob("*.md")))
+
+
+def documented_yarnfit_calls() -> list[tuple[str, list[str]]]:
+    """(document, argv) of every ``yarnfit`` call in the shell blocks of the README and docs/."""
+    calls = []
+    for doc in DOCS:
+        for lang, body in re.findall(r"^```(\w*)\n(.*?)^```", doc.read_text(), re.M | re.S):
+            if lang not in ("", "sh", "bash"):
+                continue
+            for line in body.replace("\\\n", " ").splitlines():
+                for args in YARNFIT_CALL.findall(line):
+                    if "[" not in args:  # a synopsis, not a command
+                        calls.append((doc.name, shlex.split(args, comments=True)))
+    return calls
+
+
+def _parse_error(argv: list[str]) -> str | None:
+    """What the ``yarnfit`` parser says against ``argv`` (None when it accepts it)."""
+    import contextlib
+    import io
+
+    from core.cli import build_parser
+
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        try:
+            build_parser(argv).parse_args(argv)
+        except SystemExit as exc:
+            return err.getvalue().strip() if exc.code else None
+    return None
 
 
 def _env(home: Path) -> dict[str, str]:
@@ -158,6 +198,37 @@ def test_readme_cli_and_python_blocks_run(tmp_path):
     assert python
     for body in python:
         subprocess.run([sys.executable, "-c", body], cwd=tmp_path, env=env, check=True, timeout=300)
+
+
+def test_every_documented_yarnfit_command_parses():
+    calls = documented_yarnfit_calls()
+    assert {doc for doc, _ in calls} >= {"README.md", "cli.md", "renders.md", "service.md"}
+    bad = [f"{doc}: yarnfit {shlex.join(argv)}: {_parse_error(argv)}" for doc, argv in calls
+           if _parse_error(argv) is not None]
+    assert bad == []
+
+
+def test_the_parse_check_catches_a_stale_command():
+    assert _parse_error(["generate", "cotton1", "--lenght", "1", "-o", "x.bcc"])
+    assert _parse_error(["frobnicate"])
+    assert _parse_error(["generate", "cotton1", "--length", "1", "-o", "x.bcc"]) is None
+
+
+#: docs/cli.md examples too long for a test (each has a run of its own elsewhere: the textile
+#: and render tests, and the README's curl test runs ``yarnfit serve``).
+CLI_MD_NOT_RUN = ("textile", "render", "serve")
+
+
+def test_cli_md_examples_run(tmp_path):
+    env = _env(tmp_path / "home")
+    (tmp_path / "tests").symlink_to(ROOT / "tests")  # the examples read tests/data/
+    commands = _commands("yarnfit", ROOT / "docs" / "cli.md")
+    assert {c.split()[1] for c in commands} >= {"presets", "generate", "degrade", "fit", *CLI_MD_NOT_RUN}
+    for command in commands:
+        if command.split()[1] not in CLI_MD_NOT_RUN:
+            _run(command, tmp_path, env)
+    assert json.loads((tmp_path / "report.json").read_text())["params"]["plies"] >= 2
+    assert any((tmp_path / "plots").glob("*.png"))
 
 
 def _free_port() -> int:
