@@ -33,10 +33,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _read(path: str):
-    try:
-        from core.formats import read_curves
-    except ImportError:  # pragma: no cover - older core without the format registry
-        from core.formats.fiber_txt import read_fiber_txt as read_curves
+    from core.formats import read_curves
+
     if not Path(path).is_file():
         raise FormatError(f"{path}: no such file")
     return read_curves(path)

@@ -23,7 +23,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import least_squares
-from scipy.signal import czt
 
 from core.curves import Curves
 from core.errors import FitError
@@ -114,6 +113,21 @@ def _slab_sums(points: np.ndarray, length: float, harmonics: range, kmax: float)
     return _Slabs(z=zc, radius_weight=float(r.sum()), sums=sums)
 
 
+def _czt(x: np.ndarray, m: int, w: complex, a: complex) -> np.ndarray:
+    """The chirp z-transform ``X_k = sum_n x_n a^-n w^(n k)``, ``k < m``, by Bluestein's algorithm.
+
+    The same computation as ``scipy.signal.czt`` (``n k = (n^2 + k^2 - (k - n)^2) / 2`` makes
+    the sum a convolution, done with FFTs), without loading scipy.signal and scipy.stats.
+    """
+    n = len(x)
+    k = np.arange(max(m, n), dtype=np.float64)
+    wk2 = w ** (k ** 2 / 2.0)
+    nfft = 1 << (n + m - 2).bit_length()  # a power of two >= n + m - 1
+    chirp = np.fft.fft(1.0 / np.concatenate((wk2[n - 1:0:-1], wk2[:m])), nfft)
+    y = np.fft.ifft(chirp * np.fft.fft(x * a ** -k[:n] * wk2[:n], nfft))[n - 1:n + m - 1]
+    return y * wk2[:m]
+
+
 def _periodogram(slabs: _Slabs, K: int, ks: np.ndarray) -> np.ndarray:
     """``sum_i s_i e^{-i K k z_i}`` over the slabs at the evenly spaced wavenumbers ``ks``.
 
@@ -123,7 +137,7 @@ def _periodogram(slabs: _Slabs, K: int, ks: np.ndarray) -> np.ndarray:
     """
     z0, h = slabs.z[0], slabs.z[1] - slabs.z[0]
     k0, dk = ks[0], (ks[1] - ks[0]) if len(ks) > 1 else 0.0
-    out = czt(slabs.sums[K], len(ks), w=np.exp(-1j * K * dk * h), a=np.exp(1j * K * k0 * h))
+    out = _czt(slabs.sums[K], len(ks), w=np.exp(-1j * K * dk * h), a=np.exp(1j * K * k0 * h))
     return out * np.exp(-1j * K * ks * z0) / slabs.radius_weight
 
 

@@ -41,3 +41,14 @@ def test_ply_count_where_the_plies_overlap_at_the_axis() -> None:
     truth = load_preset("cotton2")
     assert abs(k * truth.ply_pitch / (2 * np.pi) - 1.0) > 0.1
     assert strength < 0.6 * scores[6]
+
+
+@pytest.mark.parametrize("n,m", [(1, 1), (1, 5), (64, 2), (777, 333), (4000, 9001)])
+def test_chirp_z_transform_equals_scipys(n, m):
+    from scipy.signal import czt
+
+    rng = np.random.default_rng(n + m)
+    x = rng.normal(size=n) + 1j * rng.normal(size=n)
+    w, a = np.exp(-1j * 3 * 0.01 * 0.002), np.exp(1j * 3 * -5.0 * 0.002)
+    expected = czt(x, m, w=w, a=a)
+    assert np.abs(plies._czt(x, m, w, a) - expected).max() <= 1e-12 * np.abs(expected).max()
