@@ -25,7 +25,8 @@ from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-__all__ = ["Normal", "YarnParams", "Sample", "json_schema", "MAX_PLIES", "MAX_FIBERS_PER_PLY"]
+__all__ = ["Normal", "YarnParams", "Sample", "json_schema", "flyaway_bound_problem", "MAX_PLIES",
+           "MAX_FIBERS_PER_PLY"]
 
 MAX_PLIES = 16
 MAX_FIBERS_PER_PLY = 5000
@@ -60,6 +61,30 @@ _FLYAWAY_BOUNDS = {
     "hair_span_theta": (MAX_FLYAWAY_ANGLE, "rad", "a hair cannot wind more than 16 turns about "
                                                   "its ply"),
 }
+
+
+def flyaway_bound_problem(name: str, value: Normal) -> str | None:
+    """Why ``value`` cannot be the flyaway shape ``name`` of :class:`YarnParams`, or None if it can.
+
+    Parameters
+    ----------
+    name : str
+        A flyaway shape field (``loop_max_radius``, ``hair_min_radius``, ``hair_span_radius``,
+        ``hair_span_z`` or ``hair_span_theta``; Sec. 4.3, Eq. 11).
+    value : Normal
+        Its distribution.
+
+    Returns
+    -------
+    str or None
+        The bound its mean or spread exceeds, with the bound's reason.
+    """
+    limit, unit, why = _FLYAWAY_BOUNDS[name]
+    for part in ("mean", "std"):
+        x = getattr(value, part)
+        if abs(x) > limit:
+            return f"{part} = {x:g} {unit} exceeds {limit:g} {unit} in magnitude: {why}"
+    return None
 
 
 #: Why each scalar parameter has the bounds its field gives (quoted when a value is refused).
@@ -152,11 +177,9 @@ class YarnParams(BaseModel):
     @field_validator(*_FLYAWAY_BOUNDS, mode="after")
     @classmethod
     def _check_flyaway_bounds(cls, value: Normal, info) -> Normal:
-        limit, unit, why = _FLYAWAY_BOUNDS[info.field_name]
-        for part in ("mean", "std"):
-            x = getattr(value, part)
-            if abs(x) > limit:
-                raise ValueError(f"{part} = {x:g} {unit} exceeds {limit:g} {unit} in magnitude: {why}")
+        problem = flyaway_bound_problem(info.field_name, value)
+        if problem:
+            raise ValueError(problem)
         return value
 
     @model_validator(mode="after")

@@ -24,9 +24,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from core.curves import Curves
+from core.errors import FitError
 from core.fit.migration import LoopHumps
 from core.generate import plan_yarn
-from core.model import Normal, Sample, YarnParams
+from core.model import Normal, Sample, YarnParams, flyaway_bound_problem
 
 MIN_GAIN = 0.17  # the least loop gain a lifted migration hump is counted with (lifted_humps)
 
@@ -341,15 +342,25 @@ def flyaway_params(parts: list[FlyawayFit], total_length: float, plies: int, bal
 
     Densities are counts over the total length times K; the hair spans are
     the measured slopes times the mean tip radius (see the module notes).
+
+    Raises
+    ------
+    FitError
+        A shape beyond the model's bounds (:func:`core.model.flyaway_bound_problem`).
     """
     tips = [t for p in parts for t in p.hair_tips]
     peaks = [v for p in parts for v in p.loop_peaks]
     tip = float(np.mean(tips)) if tips else balanced
     per = total_length * plies
+    shapes = {"loop_max_radius": _normal(peaks, balanced),
+              "hair_min_radius": Normal(mean=0.0, std=0.0),
+              "hair_span_radius": _normal(tips, balanced),
+              "hair_span_z": _normal([v * tip for p in parts for v in p.slopes_z]),
+              "hair_span_theta": _normal([v * tip for p in parts for v in p.slopes_theta])}
+    for name, value in shapes.items():
+        problem = flyaway_bound_problem(name, value)
+        if problem:
+            raise FitError(f"the measured flyaways give a {name} the model cannot hold ({problem}): "
+                           "these fibers are not a yarn's, or not in centimetres")
     return {"loop_density": sum(p.loops for p in parts) / per,
-            "hair_density": sum(p.hairs for p in parts) / per,
-            "loop_max_radius": _normal(peaks, balanced),
-            "hair_min_radius": Normal(mean=0.0, std=0.0),
-            "hair_span_radius": _normal(tips, balanced),
-            "hair_span_z": _normal([v * tip for p in parts for v in p.slopes_z]),
-            "hair_span_theta": _normal([v * tip for p in parts for v in p.slopes_theta])}
+            "hair_density": sum(p.hairs for p in parts) / per, **shapes}
