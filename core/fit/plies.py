@@ -152,7 +152,7 @@ def _k_grid(length: float, K: int, kmax: float) -> np.ndarray:
     return np.arange(-n, n + 1) * dk
 
 
-def _curve_score(points: np.ndarray, seg: np.ndarray, n_curves: int, K: int, k: float,
+def _curve_score(points: np.ndarray, offsets: np.ndarray, K: int, k: float,
                  scale: float) -> tuple[float, float]:
     """(strength, theta_1) of the K-fold pattern of the curves' means in the frame turning with k.
 
@@ -161,7 +161,6 @@ def _curve_score(points: np.ndarray, seg: np.ndarray, n_curves: int, K: int, k: 
     means collapse towards the axis. The K-th harmonic of the means, weighted
     by vertex count, therefore peaks sharply at the true (K, k).
     """
-    offsets = np.searchsorted(seg, np.arange(n_curves + 1))
     n = np.diff(offsets).astype(np.float64)
     m = kernels.turned_means(offsets, np.ascontiguousarray(points, np.float64), k)
     h = np.sum(n * np.abs(m) * np.exp(1j * K * np.angle(m)))
@@ -199,7 +198,7 @@ def _candidates(points: np.ndarray, length: float, harmonics: range, per_harmoni
     return k[np.concatenate([[True], np.diff(k) > 0.25 * fine])]
 
 
-def _best_k(points: np.ndarray, seg: np.ndarray, n_curves: int, K: int, candidates: np.ndarray,
+def _best_k(points: np.ndarray, offsets: np.ndarray, K: int, candidates: np.ndarray,
             length: float, keep: int = 4) -> tuple[float, float, float]:
     """(k, theta_1, strength) of the strongest K-fold pattern turning with wavenumber k.
 
@@ -209,16 +208,16 @@ def _best_k(points: np.ndarray, seg: np.ndarray, n_curves: int, K: int, candidat
     """
     scale = float(np.median(np.hypot(points[:, 0], points[:, 1])))
     dk = _k_step(length, K)
-    first = [_curve_score(points, seg, n_curves, K, k, scale)[0] for k in candidates]
+    first = [_curve_score(points, offsets, K, k, scale)[0] for k in candidates]
     best = (0.0, 0.0, -1.0)
     for k0 in candidates[np.argsort(first)[::-1][:keep]]:
         for k in k0 + dk * np.linspace(-1.0, 1.0, 9):
-            s, th = _curve_score(points, seg, n_curves, K, k, scale)
+            s, th = _curve_score(points, offsets, K, k, scale)
             if s > best[2]:
                 best = (float(k), th, s)
     k0 = best[0]
     for k in k0 + dk * np.linspace(-0.25, 0.25, 11):
-        s, th = _curve_score(points, seg, n_curves, K, k, scale)
+        s, th = _curve_score(points, offsets, K, k, scale)
         if s > best[2]:
             best = (float(k), th, s)
     return best
@@ -226,20 +225,31 @@ def _best_k(points: np.ndarray, seg: np.ndarray, n_curves: int, K: int, candidat
 
 _HARMONICS = 6  # candidates come from harmonics 2 to this one, or to the largest K tried (_harmonics)
 _SEARCH_WINDOW = 1.5  # cm of yarn the (K, k) search looks at; Eq. 5 then uses all of it
+_SEARCH_VERTICES = 200_000  # most vertices the search scores (a dense 2 cm scan has a third of it)
 
 
 def _central(fibers: Curves, length: float) -> tuple[Curves, float]:
-    """The fibers cut to the middle ``_SEARCH_WINDOW`` of the yarn (all of it when shorter).
+    """The fibers cut to the middle ``_SEARCH_WINDOW`` of the yarn (all of it when shorter),
+    then thinned to whole curves drawn at random (seed 0) up to ``_SEARCH_VERTICES`` vertices.
 
     The search's cost grows with the square of the length (finer k grid,
     more slabs), while a window of a few ply turns already pins k to a
-    fraction of a percent for the least-squares fit of Eq. 5 to refine.
+    fraction of a percent for the least-squares fit of Eq. 5 to refine. It
+    also grows with the vertices (each of some 500 scores of a (K, k) visits
+    every vertex); the score is a vertex-weighted mean over curves, which a
+    random share of the curves estimates as well.
     """
-    if length <= _SEARCH_WINDOW:
-        return fibers, length
-    keep = np.abs(fibers.points[:, 2]) <= 0.5 * _SEARCH_WINDOW
-    counts = np.bincount(fibers.segment_ids()[keep], minlength=len(fibers))
-    return Curves(fibers.points[keep], np.concatenate([[0], np.cumsum(counts)])), _SEARCH_WINDOW
+    if length > _SEARCH_WINDOW:
+        keep = np.abs(fibers.points[:, 2]) <= 0.5 * _SEARCH_WINDOW
+        counts = np.bincount(fibers.segment_ids()[keep], minlength=len(fibers))
+        fibers = Curves(fibers.points[keep], np.concatenate([[0], np.cumsum(counts)]))
+        length = _SEARCH_WINDOW
+    if fibers.n_points > _SEARCH_VERTICES:
+        order = np.random.default_rng(0).permutation(np.flatnonzero(fibers.counts > 0))
+        fits = np.cumsum(fibers.counts[order]) <= _SEARCH_VERTICES
+        fits[0] = True
+        fibers = fibers.select(np.sort(order[fits]))
+    return fibers, length
 
 
 def _kmax(points: np.ndarray) -> float:
@@ -260,10 +270,9 @@ def estimate_ply_count(fibers: Curves, length: float, max_plies: int = 6) -> tup
     """
     fibers, length = _central(fibers, length)
     pts = fibers.points
-    seg = fibers.segment_ids()
     trials = range(2, max_plies + 1)
     candidates = _candidates(pts, length, _harmonics(max_plies))
-    scores = {K: _best_k(pts, seg, len(fibers), K, candidates, length)[2] for K in trials}
+    scores = {K: _best_k(pts, fibers.offsets, K, candidates, length)[2] for K in trials}
     best = max(scores, key=scores.get)
     for d in trials:
         if d < best and best % d == 0 and scores[d] >= 0.6 * scores[best]:
@@ -325,7 +334,7 @@ def estimate_ply_centers(fibers: Curves, length: float, plies: int) -> tuple[Cur
     window, wlen = _central(fibers, length)
     pts = window.points
     candidates = _candidates(pts, wlen, _harmonics(plies))
-    k, phase, strength = _best_k(pts, window.segment_ids(), len(window), plies, candidates, wlen)
+    k, phase, strength = _best_k(pts, window.offsets, plies, candidates, wlen)
     if strength < 0.05:
         raise FitError(f"no yarn found: the fibers show no {plies}-ply structure around the axis")
     helix = PlyHelix(plies, float(np.median(np.hypot(pts[:, 0], pts[:, 1]))), k, phase)
