@@ -198,7 +198,7 @@ def _candidates(points: np.ndarray, length: float, harmonics: range, per_harmoni
     return k[np.concatenate([[True], np.diff(k) > 0.25 * fine])]
 
 
-def _best_k(points: np.ndarray, offsets: np.ndarray, K: int, candidates: np.ndarray,
+def _best_k(points: np.ndarray, seg: np.ndarray, n_curves: int, K: int, candidates: np.ndarray,
             length: float, keep: int = 4) -> tuple[float, float, float]:
     """(k, theta_1, strength) of the strongest K-fold pattern turning with wavenumber k.
 
@@ -206,6 +206,7 @@ def _best_k(points: np.ndarray, offsets: np.ndarray, K: int, candidates: np.ndar
     (:func:`_candidates`), and refines the best ``keep`` of them on K's own
     grid step and then a quarter of it.
     """
+    offsets = np.searchsorted(seg, np.arange(n_curves + 1))
     scale = float(np.median(np.hypot(points[:, 0], points[:, 1])))
     dk = _k_step(length, K)
     first = [_curve_score(points, offsets, K, k, scale)[0] for k in candidates]
@@ -272,7 +273,8 @@ def estimate_ply_count(fibers: Curves, length: float, max_plies: int = 6) -> tup
     pts = fibers.points
     trials = range(2, max_plies + 1)
     candidates = _candidates(pts, length, _harmonics(max_plies))
-    scores = {K: _best_k(pts, fibers.offsets, K, candidates, length)[2] for K in trials}
+    seg = fibers.segment_ids()
+    scores = {K: _best_k(pts, seg, len(fibers), K, candidates, length)[2] for K in trials}
     best = max(scores, key=scores.get)
     for d in trials:
         if d < best and best % d == 0 and scores[d] >= 0.6 * scores[best]:
@@ -334,7 +336,7 @@ def estimate_ply_centers(fibers: Curves, length: float, plies: int) -> tuple[Cur
     window, wlen = _central(fibers, length)
     pts = window.points
     candidates = _candidates(pts, wlen, _harmonics(plies))
-    k, phase, strength = _best_k(pts, window.offsets, plies, candidates, wlen)
+    k, phase, strength = _best_k(pts, window.segment_ids(), len(window), plies, candidates, wlen)
     if strength < 0.05:
         raise FitError(f"no yarn found: the fibers show no {plies}-ply structure around the axis")
     helix = PlyHelix(plies, float(np.median(np.hypot(pts[:, 0], pts[:, 1]))), k, phase)
