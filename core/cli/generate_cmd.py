@@ -46,6 +46,9 @@ def run_generate(args: argparse.Namespace) -> int:
     int
         The exit status, 0.
     """
+    from core.cli.numba_start import preload_cython_blas
+
+    preload_cython_blas()
     from core.export import export
     from core.generate import plan_yarn
     from core.params_io import load_params

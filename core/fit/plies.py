@@ -23,7 +23,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import least_squares
-from scipy.signal import czt
 
 from core.curves import Curves
 from core.errors import FitError
@@ -179,6 +178,21 @@ def _slab_sums(points: np.ndarray, length: float, harmonics: range, kmax: float)
     return _Slabs(z=zc, radius_weight=float(r.sum()), sums=sums)
 
 
+def _czt(x: np.ndarray, m: int, w: complex, a: complex) -> np.ndarray:
+    """The chirp z-transform ``X_k = sum_n x_n a^-n w^(n k)``, ``k < m``, by Bluestein's algorithm.
+
+    The same computation as ``scipy.signal.czt`` (``n k = (n^2 + k^2 - (k - n)^2) / 2`` makes
+    the sum a convolution, done with FFTs), without loading scipy.signal and scipy.stats.
+    """
+    n = len(x)
+    k = np.arange(max(m, n), dtype=np.float64)
+    wk2 = w ** (k ** 2 / 2.0)
+    nfft = 1 << (n + m - 2).bit_length()  # a power of two >= n + m - 1
+    chirp = np.fft.fft(1.0 / np.concatenate((wk2[n - 1:0:-1], wk2[:m])), nfft)
+    y = np.fft.ifft(chirp * np.fft.fft(x * a ** -k[:n] * wk2[:n], nfft))[n - 1:n + m - 1]
+    return y * wk2[:m]
+
+
 def _periodogram(slabs: _Slabs, K: int, ks: np.ndarray) -> np.ndarray:
     """``sum_i s_i e^{-i K k z_i}`` over the slabs at the evenly spaced wavenumbers ``ks``.
 
@@ -188,7 +202,7 @@ def _periodogram(slabs: _Slabs, K: int, ks: np.ndarray) -> np.ndarray:
     """
     z0, h = slabs.z[0], slabs.z[1] - slabs.z[0]
     k0, dk = ks[0], (ks[1] - ks[0]) if len(ks) > 1 else 0.0
-    out = czt(slabs.sums[K], len(ks), w=np.exp(-1j * K * dk * h), a=np.exp(1j * K * k0 * h))
+    out = _czt(slabs.sums[K], len(ks), w=np.exp(-1j * K * dk * h), a=np.exp(1j * K * k0 * h))
     return out * np.exp(-1j * K * ks * z0) / slabs.radius_weight
 
 
@@ -203,7 +217,7 @@ def _k_grid(length: float, K: int, kmax: float) -> np.ndarray:
     return np.arange(-n, n + 1) * dk
 
 
-def _curve_score(points: np.ndarray, seg: np.ndarray, n_curves: int, K: int, k: float,
+def _curve_score(points: np.ndarray, offsets: np.ndarray, K: int, k: float,
                  scale: float) -> tuple[float, float]:
     """(strength, theta_1) of the K-fold pattern of the curves' means in the frame turning with k.
 
@@ -212,7 +226,6 @@ def _curve_score(points: np.ndarray, seg: np.ndarray, n_curves: int, K: int, k: 
     means collapse towards the axis. The K-th harmonic of the means, weighted
     by vertex count, therefore peaks sharply at the true (K, k).
     """
-    offsets = np.searchsorted(seg, np.arange(n_curves + 1))
     n = np.diff(offsets).astype(np.float64)
     m = kernels.turned_means(offsets, np.ascontiguousarray(points, np.float64), k)
     h = np.sum(n * np.abs(m) * np.exp(1j * K * np.angle(m)))
@@ -254,18 +267,19 @@ def _best_k(points: np.ndarray, seg: np.ndarray, n_curves: int, K: int, candidat
     (:func:`_candidates`), and refines the best ``keep`` of them on K's own
     grid step and then a quarter of it.
     """
+    offsets = np.searchsorted(seg, np.arange(n_curves + 1))
     scale = float(np.median(np.hypot(points[:, 0], points[:, 1])))
     dk = _k_step(length, K)
-    first = [_curve_score(points, seg, n_curves, K, k, scale)[0] for k in candidates]
+    first = [_curve_score(points, offsets, K, k, scale)[0] for k in candidates]
     best = (0.0, 0.0, -1.0)
     for k0 in candidates[np.argsort(first)[::-1][:keep]]:
         for k in k0 + dk * np.linspace(-1.0, 1.0, 9):
-            s, th = _curve_score(points, seg, n_curves, K, k, scale)
+            s, th = _curve_score(points, offsets, K, k, scale)
             if s > best[2]:
                 best = (float(k), th, s)
     k0 = best[0]
     for k in k0 + dk * np.linspace(-0.25, 0.25, 11):
-        s, th = _curve_score(points, seg, n_curves, K, k, scale)
+        s, th = _curve_score(points, offsets, K, k, scale)
         if s > best[2]:
             best = (float(k), th, s)
     return best
@@ -273,20 +287,31 @@ def _best_k(points: np.ndarray, seg: np.ndarray, n_curves: int, K: int, candidat
 
 _HARMONICS = 6  # candidates come from harmonics 2 to this one, or to the largest K tried (_harmonics)
 _SEARCH_WINDOW = 1.5  # cm of yarn the (K, k) search looks at; Eq. 5 then uses all of it
+_SEARCH_VERTICES = 200_000  # most vertices the search scores (a dense 2 cm scan has a third of it)
 
 
 def _central(fibers: Curves, length: float) -> tuple[Curves, float]:
-    """The fibers cut to the middle ``_SEARCH_WINDOW`` of the yarn (all of it when shorter).
+    """The fibers cut to the middle ``_SEARCH_WINDOW`` of the yarn (all of it when shorter),
+    then thinned to whole curves drawn at random (seed 0) up to ``_SEARCH_VERTICES`` vertices.
 
     The search's cost grows with the square of the length (finer k grid,
     more slabs), while a window of a few ply turns already pins k to a
-    fraction of a percent for the least-squares fit of Eq. 5 to refine.
+    fraction of a percent for the least-squares fit of Eq. 5 to refine. It
+    also grows with the vertices (each of some 500 scores of a (K, k) visits
+    every vertex); the score is a vertex-weighted mean over curves, which a
+    random share of the curves estimates as well.
     """
-    if length <= _SEARCH_WINDOW:
-        return fibers, length
-    keep = np.abs(fibers.points[:, 2]) <= 0.5 * _SEARCH_WINDOW
-    counts = np.bincount(fibers.segment_ids()[keep], minlength=len(fibers))
-    return Curves(fibers.points[keep], np.concatenate([[0], np.cumsum(counts)])), _SEARCH_WINDOW
+    if length > _SEARCH_WINDOW:
+        keep = np.abs(fibers.points[:, 2]) <= 0.5 * _SEARCH_WINDOW
+        counts = np.bincount(fibers.segment_ids()[keep], minlength=len(fibers))
+        fibers = Curves(fibers.points[keep], np.concatenate([[0], np.cumsum(counts)]))
+        length = _SEARCH_WINDOW
+    if fibers.n_points > _SEARCH_VERTICES:
+        order = np.random.default_rng(0).permutation(np.flatnonzero(fibers.counts > 0))
+        fits = np.cumsum(fibers.counts[order]) <= _SEARCH_VERTICES
+        fits[0] = True
+        fibers = fibers.select(np.sort(order[fits]))
+    return fibers, length
 
 
 def _kmax(points: np.ndarray) -> float:
@@ -319,9 +344,9 @@ def estimate_ply_count(fibers: Curves, length: float, max_plies: int = 6) -> tup
     """
     fibers, length = _central(fibers, length)
     pts = fibers.points
-    seg = fibers.segment_ids()
     trials = range(2, max_plies + 1)
     candidates = _candidates(pts, length, _harmonics(max_plies))
+    seg = fibers.segment_ids()
     scores = {K: _best_k(pts, seg, len(fibers), K, candidates, length)[2] for K in trials}
     best = max(scores, key=scores.get)
     for d in trials:
