@@ -10,18 +10,22 @@ from core.cli.output import add_output_arguments, default_yarn_id, output_format
 __all__ = ["register", "run_textile"]
 
 def run_textile(args: argparse.Namespace) -> int:
+    from core.forkserver import default_jobs, start_server
+
+    if (default_jobs() if args.jobs is None else args.jobs) > 1:
+        start_server()   # the workers' interpreter starts while this one imports, reads and plans
     from core.export import export
     from core.params_io import load_params
     from core.textile import load_centre_curves, plan_textile, split_plan
-    from core.textile.parallel import check_count, default_jobs, unit_vertices, write_units
+    from core.textile.parallel import check_count, unit_vertices, write_units
 
-    params, _ = load_params(args.params)
+    jobs = default_jobs() if args.jobs is None else check_count(args.jobs, "--jobs")
     fmt = output_format(args, "bcc")
+    params, _ = load_params(args.params)
     curves = load_centre_curves(args.curves, args.spacing)
     plan = plan_textile(curves, params, spacing=args.spacing, seed=args.seed, scale=args.scale,
                         perturb=args.perturb)
     file = export(plan, fmt, yarn_ids=default_yarn_id(args))
-    jobs = default_jobs() if args.jobs is None else check_count(args.jobs, "--jobs")
     per_unit = (unit_vertices(file) if args.unit_vertices is None
                 else check_count(args.unit_vertices, "--unit-vertices"))
     units = split_plan(plan, per_unit)

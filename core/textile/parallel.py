@@ -3,49 +3,64 @@
 The units of :func:`~core.textile.units.split_plan` are contiguous vertex
 ranges, and a :class:`~core.export.GeometryFile`'s ``part`` of a range is
 computed on its own; ``header + parts in order + footer`` is the file, so
-the output is byte for byte that of one process. Worker processes are
-forked from the caller and inherit the file to make (nothing is pickled but
-a unit's range).
+the output is byte for byte that of one process.
+
+The worker processes (:mod:`core.textile.unit_worker`) come from
+multiprocessing's fork server, a fresh interpreter started once per caller
+(:mod:`core.forkserver`; the command starts it first, so that its
+imports overlap the command's own): they inherit nothing of
+the caller, whose broker clients, threads or after-fork handlers therefore
+do not matter. The file to make is pickled once with its arrays in a
+scratch file that every worker maps (shared pages, not copies).
 
 Where every part's byte length is known first (BCC, binary PLY) and the
 destination is a plain file, the file is sized up front and every worker
 writes its part in place (``pwrite`` at the part's offset): no byte passes
 through another process. Otherwise (text formats, gzip, a pipe) each worker
-writes its part to a scratch file (one temporary directory, removed after)
-and the caller copies them in order, at most ``jobs + 1`` units in flight,
-so memory and scratch space stay bounded by a few units whatever the
-textile's size (:func:`unit_vertices`: units of fewer vertices for the wider
-text formats). Handing parts back through a pipe instead costs the caller
-about 6 ns of CPU a byte (pickling and copies).
+writes its part to a scratch file in memory (``/dev/shm`` where there is
+one: a scratch file on disk would write every byte to the disk twice) and
+the caller appends them in order (``sendfile``, a copy inside the kernel),
+at most ``jobs + 1`` units in flight, so memory stays bounded by a few units
+whatever the textile's size (:func:`unit_vertices`: units of fewer vertices
+for the wider text formats).
+
+A path is written under a temporary name beside it and renamed when
+complete: a failed write (a worker killed, say by the out-of-memory killer,
+which is :class:`WorkerDied` naming the unit) leaves no partial file.
 """
 
 from __future__ import annotations
 
 import multiprocessing
+import multiprocessing.connection
 import os
+import secrets
+import signal
 import tempfile
-from collections import deque
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from pathlib import Path
 
 from core.errors import ParameterError
 from core.export import GeometryFile
+from core.forkserver import default_jobs, start_server
 from core.formats import _write_parts
+from core.textile import unit_worker
 from core.textile.units import Unit
 
-__all__ = ["write_units", "unit_vertices", "default_jobs", "check_count", "BINARY_UNIT", "TEXT_UNIT"]
+__all__ = ["write_units", "unit_vertices", "default_jobs", "check_count", "start_server", "WorkerDied",
+           "BINARY_UNIT", "TEXT_UNIT"]
 
 BINARY_UNIT = 8_000_000   # vertices per unit where a vertex takes 12 bytes (BCC, PLY): 96 MB
 TEXT_UNIT = 2_000_000     # where it takes 30-40 (text formats): 60-80 MB; a yarn's plan is ~5 % of it
 
-COPY_BLOCK = 1 << 20       # bytes read at a time from a worker's part file
-_FILE: GeometryFile | None = None   # the file the forked workers make parts of
+SCRATCH = "/dev/shm"       # scratch files in memory where the system has it
+COPY_BLOCK = 1 << 20       # bytes read at a time from a part file when the destination takes no sendfile
+STOP_SECONDS = 10          # a worker told to stop that is still alive after this is killed
 
 
-def default_jobs() -> int:
-    """The cores this process may run on."""
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+class WorkerDied(ChildProcessError):
+    """A worker process ended without answering (killed by a signal, or exited)."""
 
 
 def check_count(value, name: str = "jobs") -> int:
@@ -60,122 +75,221 @@ def unit_vertices(file: GeometryFile) -> int:
     return BINARY_UNIT if file.size is not None else TEXT_UNIT
 
 
-def _part_to_file(job: tuple[int, int, str]) -> str:
-    """Write the part of vertices ``start .. stop-1`` to a new file in ``directory``; return its path."""
-    start, stop, directory = job
-    fd, path = tempfile.mkstemp(dir=directory, prefix="part-")
-    with os.fdopen(fd, "wb") as fh:
-        for piece in _FILE.part(start, stop):
-            fh.write(piece)
-    return path
+def _scratch_dir() -> str | None:
+    return SCRATCH if os.path.isdir(SCRATCH) and os.access(SCRATCH, os.W_OK) else None
 
 
-def _pwrite_all(fd: int, data: bytes, at: int) -> None:
-    view = memoryview(data)
-    while view:
-        n = os.pwrite(fd, view, at)
-        view, at = view[n:], at + n
+def _death(process, unit: Unit | None, n_units: int) -> WorkerDied:
+    process.join(STOP_SECONDS)
+    code = process.exitcode
+    if code is not None and code < 0:
+        how = f"was killed by signal {-code} ({signal.Signals(-code).name})"
+    else:
+        how = f"exited with status {code}" if code is not None else "stopped answering"
+    what = (f"while making unit {unit.index} of {n_units} (vertices {unit.start}..{unit.stop - 1})"
+            if unit is not None else "between units")
+    return WorkerDied(f"a worker process {how} {what}")
 
 
-def _write_part(job: tuple[str, int, int, int]) -> int:
-    """Write the part of vertices ``start .. stop-1`` into ``path`` at byte ``at``; return its vertices."""
-    path, start, stop, at = job
-    fd = os.open(path, os.O_WRONLY)
+class _Workers:
+    """``jobs`` worker processes making parts of one file (see :mod:`core.textile.unit_worker`)."""
+
+    def __init__(self, file: GeometryFile, jobs: int, scratch: str):
+        start_server()
+        ctx = multiprocessing.get_context("forkserver")
+        payload = unit_worker.dump_file(file, scratch)   # removed with ``scratch``, once all is made
+        self.procs, self.conns = [], []
+        try:
+            for _ in range(jobs):
+                mine, theirs = ctx.Pipe()
+                proc = ctx.Process(target=unit_worker.serve, args=(theirs, *payload), daemon=True)
+                proc.start()
+                theirs.close()
+                self.procs.append(proc)
+                self.conns.append(mine)
+        except BaseException:
+            self.close(kill=True)
+            raise
+
+    def results(self, units: Sequence[Unit], where: Callable[[Unit], tuple], window: int) -> Iterator:
+        """``(unit, value)`` for every unit, in order, with at most ``window`` units given out ahead.
+
+        Raises what a worker raised, or :class:`WorkerDied` when one ends.
+        """
+        busy: dict[int, Unit] = {}                      # worker -> its unit
+        done: dict[int, object] = {}                    # unit index -> value, not yet yielded
+        idle = list(range(len(self.procs)))
+        given = 0
+        for k, unit in enumerate(units):
+            while k not in done:
+                while idle and given < len(units) and given < k + window:
+                    w = idle.pop()
+                    nxt = units[given]
+                    self.conns[w].send((nxt.index, nxt.start, nxt.stop, where(nxt)))
+                    busy[w] = nxt
+                    given += 1
+                ready = set(multiprocessing.connection.wait(
+                    self.conns + [p.sentinel for p in self.procs]))
+                for w, (conn, proc) in enumerate(zip(self.conns, self.procs)):
+                    if conn in ready:
+                        try:
+                            status, index, value = conn.recv()
+                        except EOFError:
+                            raise _death(proc, busy.get(w), len(units)) from None
+                        if status == "error":
+                            raise value
+                        done[index] = value
+                        del busy[w]
+                        idle.append(w)
+                    elif proc.sentinel in ready:
+                        raise _death(proc, busy.get(w), len(units))
+            yield unit, done.pop(k)
+
+    def close(self, kill: bool = False) -> None:
+        """Stop the workers (``kill``: at once) and wait for them."""
+        for conn, proc in zip(self.conns, self.procs):
+            if kill:
+                proc.kill()
+            else:
+                try:
+                    conn.send(None)
+                except OSError:
+                    pass
+        for conn, proc in zip(self.conns, self.procs):
+            proc.join(STOP_SECONDS)
+            if proc.exitcode is None:
+                proc.kill()
+                proc.join()
+            conn.close()
+
+
+@contextmanager
+def _workers(file: GeometryFile, jobs: int, scratch: str):
+    pool = _Workers(file, jobs, scratch)
     try:
-        for piece in _FILE.part(start, stop):
-            _pwrite_all(fd, piece, at)
-            at += len(piece)
-    finally:
-        os.close(fd)
-    return stop - start
+        yield pool
+    except BaseException:
+        pool.close(kill=True)
+        raise
+    pool.close()
 
 
-def _pool(jobs: int) -> ProcessPoolExecutor:
-    """``jobs`` workers forked from this process (a worker that dies fails the write, never hangs it)."""
-    return ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("fork"))
-
-
-def _in_place(dest, file: GeometryFile) -> bool:
-    """Whether ``dest`` is a plain file path that the workers can write their parts into."""
-    if not isinstance(dest, (str, Path)) or str(dest).endswith(".gz") or file.size is None:
-        return False
-    return not os.path.exists(dest) or os.path.isfile(dest)
-
-
-def _ordered(pool, ranges, jobs: int, directory: str) -> Iterator[tuple[tuple[int, int], str]]:
-    """Each range's part as a file, in order, with at most ``jobs + 1`` computed ahead."""
-    pending: deque = deque()
-    todo = iter(ranges)
-    for bounds in todo:
-        pending.append((bounds, pool.submit(_part_to_file, (*bounds, directory))))
-        if len(pending) > jobs:
-            break
-    while pending:
-        bounds, result = pending.popleft()
-        yield bounds, result.result()
-        nxt = next(todo, None)
-        if nxt is not None:
-            pending.append((nxt, pool.submit(_part_to_file, (*nxt, directory))))
+@contextmanager
+def _staged(dest):
+    """Where to write ``dest``: a path is written under a temporary name and renamed when complete."""
+    if not isinstance(dest, (str, Path)) or (os.path.exists(dest) and not os.path.isfile(dest)):
+        yield dest      # a binary file, or a device or pipe (/dev/null, /dev/stdout)
+        return
+    head, name = os.path.split(os.fspath(dest))
+    temp = os.path.join(head, f".{secrets.token_hex(4)}.{name}")   # the same extension (".gz")
+    try:
+        yield temp
+        os.replace(temp, dest)
+    except BaseException:
+        if os.path.exists(temp):
+            os.unlink(temp)
+        raise
 
 
 def write_units(dest, file: GeometryFile, units: Sequence[Unit], jobs: int,
                 progress: Callable[[int], None] | None = None) -> int:
     """Write ``file`` to ``dest`` (a path or a binary file) with its units made by ``jobs`` processes.
 
-    ``units`` must cover the file's vertices in order (as :func:`~core.textile.units.split_plan`
-    makes them). Returns the bytes written; ``progress(k)`` is called with each unit's vertex count.
-    """
-    global _FILE
+    Parameters
+    ----------
+    dest : str, Path or binary file
+        Where to write; a path ending in ``.gz`` is compressed, and a path is
+        only there once complete.
+    file : GeometryFile
+        What to write.
+    units : sequence of Unit
+        Must cover the file's vertices in order (as :func:`~core.textile.units.split_plan`
+        makes them).
+    jobs : int
+        Worker processes; with 1, or one unit, or USD, the caller writes the file itself.
+    progress : callable, optional
+        Called with each unit's vertex count once it is written.
 
+    Returns
+    -------
+    int
+        The bytes written (uncompressed).
+
+    Raises
+    ------
+    WorkerDied
+        A worker process was killed or exited (the message names its unit).
+    """
     jobs = check_count(jobs)
     ranges = [(u.start, u.stop) for u in units]
     if [a for a, _ in ranges[1:]] != [b for _, b in ranges[:-1]] or \
             (ranges and (ranges[0][0], ranges[-1][1]) != (0, file.n_points)):
         raise ParameterError("the work units do not cover the file's vertices in order")
-    if jobs == 1 or len(ranges) < 2 or file.is_usd:
-        return file.write(dest, progress)
-    _FILE = file
-    for _ in file.part(0, min(1, file.n_points)):
-        pass   # every kernel loaded here is inherited compiled by the workers
-    try:
-        if _in_place(dest, file):
-            return _write_in_place(str(dest), file, ranges, jobs, progress)
-
-        def parts():
-            yield file.header()
-            with tempfile.TemporaryDirectory(prefix="yarnfit-parts-") as tmp, _pool(jobs) as pool:
-                for (a, b), path in _ordered(pool, ranges, jobs, tmp):
-                    with open(path, "rb") as fh:
-                        while block := fh.read(COPY_BLOCK):
-                            yield block
-                    os.unlink(path)
-                    if progress is not None:
-                        progress(b - a)
-            yield file.footer()
-
-        return _write_parts(dest, parts())
-    finally:
-        _FILE = None
+    with _staged(dest) as target:
+        if jobs == 1 or len(units) < 2 or file.is_usd:
+            return file.write(target, progress)
+        jobs = min(jobs, len(units))
+        with tempfile.TemporaryDirectory(prefix="yarnfit-parts-", dir=_scratch_dir()) as scratch, \
+                _workers(file, jobs, scratch) as pool:
+            if _in_place(target, file):
+                return _write_in_place(target, file, units, pool, progress)
+            return _write_in_order(target, file, units, pool, jobs, scratch, progress)
 
 
-def _write_in_place(path: str, file: GeometryFile, ranges, jobs: int, progress) -> int:
+def _in_place(dest, file: GeometryFile) -> bool:
+    """Whether ``dest`` is a plain file's path that the workers can write their parts into."""
+    if not isinstance(dest, str) or dest.endswith(".gz") or file.size is None:
+        return False
+    return not os.path.exists(dest) or os.path.isfile(dest)
+
+
+def _write_in_place(path: str, file: GeometryFile, units, pool: _Workers, progress) -> int:
     header, footer, size = file.header(), file.footer(), file.size
     with open(path, "wb") as fh:
         fh.write(header)
         fh.truncate(size - len(footer))
         fh.seek(size - len(footer))
         fh.write(footer)
-    at = len(header)
-    jobs_list = []
-    for a, b in ranges:
-        jobs_list.append((path, a, b, at))
-        at += file.part_size(a, b)
+    offsets, at = {}, len(header)
+    for u in units:
+        offsets[u.index] = at
+        at += file.part_size(u.start, u.stop)
     if at != size - len(footer):
         raise ValueError(f"the parts add up to {at - len(header)} bytes, the file's body has "
                          f"{size - len(footer) - len(header)}")
-    with _pool(jobs) as pool:
-        for done in as_completed([pool.submit(_write_part, job) for job in jobs_list]):
-            n = done.result()   # raises what the worker raised, or BrokenProcessPool if it died
-            if progress is not None:
-                progress(n)
+    for unit, _ in pool.results(units, lambda u: ("at", path, offsets[u.index]), len(units)):
+        if progress is not None:
+            progress(unit.n_points)
     return size
+
+
+def _write_in_order(dest, file: GeometryFile, units, pool: _Workers, jobs: int, scratch: str,
+                    progress) -> int:
+    parts = pool.results(units, lambda u: ("dir", scratch), jobs + 1)
+    if not isinstance(dest, str) or dest.endswith(".gz"):
+        def pieces():
+            yield file.header()
+            for unit, part in parts:
+                with open(part, "rb") as fh:
+                    while block := fh.read(COPY_BLOCK):
+                        yield block
+                os.unlink(part)
+                if progress is not None:
+                    progress(unit.n_points)
+            yield file.footer()
+
+        return _write_parts(dest, pieces())
+    with open(dest, "wb") as out:
+        out.write(file.header())
+        out.flush()
+        for unit, part in parts:
+            with open(part, "rb") as fh:
+                left, at = os.fstat(fh.fileno()).st_size, 0
+                while left:
+                    n = os.sendfile(out.fileno(), fh.fileno(), at, left)
+                    at, left = at + n, left - n
+            os.unlink(part)
+            if progress is not None:
+                progress(unit.n_points)
+        out.write(file.footer())
+        return out.tell()

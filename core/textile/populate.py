@@ -160,6 +160,10 @@ class Textile:
     def __len__(self) -> int:
         return len(self.centre)
 
+    def __getstate__(self) -> dict:
+        """Pickled without the yarn last generated (a worker process makes its own)."""
+        return {**self.__dict__, "_last": {}}
+
     @property
     def key(self) -> str:
         """A hex fingerprint of the curves' lengths and closedness, the settings and the generator."""

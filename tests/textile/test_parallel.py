@@ -2,7 +2,10 @@
 
 import io
 import os
-import signal
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
 
 import pytest
 
@@ -11,7 +14,9 @@ from core.errors import ParameterError
 from core.export import export
 from core.formats import write_curves
 from core.textile import load_centre_curves, plan_textile, split_plan
-from core.textile.parallel import write_units
+from core.textile.parallel import WorkerDied, write_units
+
+from .workers import kill_a_busy_worker
 
 
 @pytest.fixture(scope="module")
@@ -70,23 +75,52 @@ def test_bad_jobs_are_one_line_errors(inputs, capsys):
     assert "--jobs must be a positive integer" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("name", ["dies.bcc", "dies.txt"])
-def test_a_worker_that_dies_fails_the_write(tmp_path, glove_few, cotton1, name):
-    """A worker killed mid-unit (SIGKILL, as the out-of-memory killer does) is an error, not holes."""
-    from concurrent.futures.process import BrokenProcessPool
+@pytest.fixture(scope="module")
+def long_units(inputs, cotton1):
+    """The three loops at spacing 0.02 (about 3.4 M vertices) in units of 600 000 vertices."""
+    params = cotton1.replace(hair_density=0.5)
+    plan = plan_textile(load_centre_curves(inputs[1], 0.02), params, spacing=0.02, seed=3, scale=0.5)
+    return plan, split_plan(plan, 600_000)
 
-    from core.export import Geometry, GeometryFile
 
+@pytest.mark.parametrize("fmt", ["bcc", "txt"])
+def test_a_killed_worker_is_an_error_naming_its_unit(tmp_path, long_units, fmt):
+    """A worker SIGKILLed mid-unit (as by the out-of-memory killer): an error, and no file at all."""
+    plan, units = long_units
+    killer = ThreadPoolExecutor(1).submit(kill_a_busy_worker, os.getpid())
+    message = rf"killed by signal 9 \(SIGKILL\) while making unit \d+ of {len(units)} \(vertices \d+\.\.\d+\)"
+    with pytest.raises(WorkerDied, match=message):
+        write_units(tmp_path / f"dies.{fmt}", export(plan, fmt), units, 2)
+    assert killer.result() is not None
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_command_reports_a_killed_worker_in_one_line(inputs, tmp_path):
+    root, curves, params = inputs
+    out = tmp_path / "dies.txt"
+    command = [sys.executable, "-c", "import sys; from core.cli import main; sys.exit(main(sys.argv[1:]))",
+               "textile", curves, params, "-o", str(out), "--spacing", "0.02", "--seed", "3",
+               "--scale", "0.5", "--jobs", "2", "--unit-vertices", "600000"]
+    proc = subprocess.Popen(command, cwd=Path(__file__).parents[2], stderr=subprocess.PIPE, text=True)
+    killed = kill_a_busy_worker(proc.pid)
+    err = proc.communicate(timeout=600)[1]
+    assert killed is not None and proc.returncode == 1
+    assert err.startswith("yarnfit textile: error: a worker process was killed by signal 9 (SIGKILL) while "
+                          "making unit ") and err.count("\n") == 1, err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_workers_run_none_of_the_callers_after_fork_handlers(tmp_path, glove_few, cotton1):
+    """Broker clients (kombu, Celery) register after-fork handlers; the workers must not run them."""
+    import multiprocessing.util
+
+    class Client:
+        pass
+
+    client, mark = Client(), tmp_path / "forked"
+    multiprocessing.util.register_after_fork(client, lambda _: mark.write_text(str(os.getpid())))
     plan = plan_textile(glove_few, cotton1.replace(hair_density=0.5), spacing=0.2, seed=1)
-    caller = os.getpid()
-
-    def points(a, b):
-        if os.getpid() != caller and a > 0:
-            os.kill(os.getpid(), signal.SIGKILL)
-        return plan.points(a, b)
-
-    g = export(plan, "bcc").geometry
-    geometry = Geometry(g.counts, points, g.closed, g.ply, g.kind, g.yarn_curve, g.yarn, g.yarn_ids)
-    file = GeometryFile(geometry, name.rsplit(".", 1)[1], {})
-    with pytest.raises(BrokenProcessPool):
-        write_units(tmp_path / name, file, split_plan(plan, 2000), 2)
+    file = export(plan, "txt")
+    assert write_units(tmp_path / "x.txt", file, split_plan(plan, 2000), 2) > 0
+    assert (tmp_path / "x.txt").read_bytes() == b"".join(file)
+    assert not mark.exists()
