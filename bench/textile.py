@@ -10,8 +10,10 @@ writing a real file in ``--out``, deleted after), as a user runs it:
 per run: wall time, CPU time (user + system of the command and its worker
 processes), vertices per wall second, vertices per CPU second, the file's
 MB/s, the peak of the summed proportional memory (PSS) of the command and
-its workers (sampled every 50 ms; a page shared by forked processes counts
-once in all) and the load average of the machine before the run (other
+its workers (sampled every 50 ms; a page the processes share counts once in
+all) plus the machine's growth in shared memory files (the text parts
+waiting in ``/dev/shm``, the shared scratch file of the workers' plan) and
+the load average of the machine before the run (other
 work on the machine slows the wall time; the CPU time is less affected).
 ``--curves N`` populates the first N curves only (to measure the text
 formats, whose files are 3 times larger). The numba kernels are compiled
@@ -40,26 +42,50 @@ ROOT = Path(__file__).resolve().parents[1]
 COMMAND = "import sys; from core.cli import main; sys.exit(main(sys.argv[1:]))"
 
 
-def tree_pss(pid: int) -> int:
-    """Proportional set size (bytes) of ``pid`` and its children (one level: the worker processes).
+def descendants(pid: int) -> list[int]:
+    """``pid`` and every process below it (the fork server's workers are grandchildren)."""
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        out.append(p)
+        try:
+            with open(f"/proc/{p}/task/{p}/children") as fh:
+                todo += [int(c) for c in fh.read().split()]
+        except OSError:
+            pass
+    return out
 
-    PSS divides each shared page among the processes that map it, so forked
-    workers sharing the command's memory are not counted twice.
+
+def shmem() -> int:
+    """Bytes of shared memory files on the machine (``/dev/shm``, where the text parts wait)."""
+    with open("/proc/meminfo") as fh:
+        return next(int(line.split()[1]) for line in fh if line.startswith("Shmem:")) * 1024
+
+
+def tree_pss(pid: int) -> int:
+    """Proportional set size (bytes) of ``pid`` and its descendants, shared memory files left out.
+
+    PSS divides each shared page among the processes that map it, so workers
+    sharing pages are not counted twice; the pages of shared memory files
+    (mapped or not) are counted by :func:`shmem` instead.
     """
-    pids = [pid]
-    try:
-        with open(f"/proc/{pid}/task/{pid}/children") as fh:
-            pids += [int(p) for p in fh.read().split()]
-    except OSError:
-        return 0
     total = 0
-    for p in pids:
+    for p in descendants(pid):
         try:
             with open(f"/proc/{p}/smaps_rollup") as fh:
-                total += next(int(line.split()[1]) for line in fh if line.startswith("Pss:")) * 1024
-        except (OSError, StopIteration):
+                fields = dict(line.split()[:2] for line in fh if line.startswith(("Pss:", "Pss_Shmem:")))
+            total += (int(fields["Pss:"]) - int(fields.get("Pss_Shmem:", 0))) * 1024
+        except (OSError, KeyError, ValueError):
             pass
     return total
+
+
+def become_subreaper() -> None:
+    """Adopt this process's orphaned descendants (the fork server outlives the command by a moment),
+    so that waiting for them counts their CPU time."""
+    import ctypes
+
+    ctypes.CDLL(None, use_errno=True).prctl(36, 1, 0, 0, 0)   # PR_SET_CHILD_SUBREAPER
 
 
 def run(curves: str, args: argparse.Namespace, fmt: str, jobs: int, out_dir: str) -> dict:
@@ -67,7 +93,7 @@ def run(curves: str, args: argparse.Namespace, fmt: str, jobs: int, out_dir: str
     cmd = [sys.executable, "-c", COMMAND, "textile", curves, args.preset, "--scale", str(args.scale),
            "--spacing", str(args.spacing), "--seed", "1", "--jobs", str(jobs), "--format", fmt, "-o", out]
     load = os.getloadavg()[0]
-    peak = [0]
+    peak, shm0 = [0], shmem()
     t0 = time.perf_counter()
     log = open(os.path.join(out_dir, "stderr.txt"), "w+")
     proc = subprocess.Popen(cmd, cwd=ROOT, stderr=log, text=True)
@@ -75,7 +101,7 @@ def run(curves: str, args: argparse.Namespace, fmt: str, jobs: int, out_dir: str
 
     def sample():
         while not done.wait(0.05):
-            peak[0] = max(peak[0], tree_pss(proc.pid))
+            peak[0] = max(peak[0], tree_pss(proc.pid) + max(0, shmem() - shm0))
 
     sampler = threading.Thread(target=sample, daemon=True)
     sampler.start()
@@ -84,6 +110,13 @@ def run(curves: str, args: argparse.Namespace, fmt: str, jobs: int, out_dir: str
     done.set()
     sampler.join()
     proc.returncode = os.waitstatus_to_exitcode(status)
+    cpu = usage.ru_utime + usage.ru_stime
+    while True:   # the fork server and the resource tracker, orphaned: their CPU and their workers'
+        try:
+            _, _, orphan = os.wait4(-1, 0)
+        except ChildProcessError:
+            break
+        cpu += orphan.ru_utime + orphan.ru_stime
     log.seek(0)
     err = log.read().replace("\r", "\n")
     log.close()
@@ -93,7 +126,7 @@ def run(curves: str, args: argparse.Namespace, fmt: str, jobs: int, out_dir: str
     os.unlink(out)
     summary = err.strip().splitlines()[-1]
     n = int(summary.split(" vertices")[0].rsplit(" ", 1)[1])
-    return {"n": n, "wall": wall, "cpu": usage.ru_utime + usage.ru_stime, "bytes": size,
+    return {"n": n, "wall": wall, "cpu": cpu, "bytes": size,
             "peak_mb": peak[0] / 1e6, "load": load, "summary": summary}
 
 
@@ -205,6 +238,7 @@ def main() -> None:
     ap.add_argument("--service", action="store_true",
                     help="also through the service: POST to the last byte, yarnfit serve --concurrency 2")
     args = ap.parse_args()
+    become_subreaper()
     with tempfile.TemporaryDirectory(dir=args.out, prefix="bench-textile-") as tmp:
         curves = subset(args.curves_file, args.curves, tmp) if args.curves else args.curves_file
         if args.service:

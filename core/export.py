@@ -232,8 +232,6 @@ class GeometryFile:
 
     def _usd(self, progress, block: int) -> Iterator[bytes]:
         from core.formats._io import Pieces
-        from core.formats.mitsuba import DEFAULT_RADIUS
-        from core.formats.usd import FIBER_KINDS, UsdCurves, usd_bytes
 
         g = self.geometry
         pieces = Pieces(g.counts, g.closed, repeat_closed=True)
@@ -245,8 +243,24 @@ class GeometryFile:
             row += len(pts)
             if progress is not None:
                 progress(len(pts))
+        yield from self.usd_chunks(points)
+
+    def usd_chunks(self, points: np.ndarray) -> Iterator[bytes]:
+        """The USD file's bytes, given its ``(k, 3)`` float32 points (made apart, e.g. in parallel).
+
+        ``points`` are the vertices in file order, with each closed curve's
+        first vertex repeated after its last (USD has no closed flag).
+        """
+        from core.formats._io import Pieces
+        from core.formats.mitsuba import DEFAULT_RADIUS
+        from core.formats.usd import FIBER_KINDS, UsdCurves, usd_bytes
+
+        g = self.geometry
+        counts = Pieces(g.counts, g.closed, repeat_closed=True).out_counts
+        if len(points) != int(counts.sum()):
+            raise ValueError(f"{len(points)} points for a USD file of {int(counts.sum())}")
         kind = np.where(g.kind == UNKNOWN, FIBER_KINDS.index("unknown"), g.kind)
-        curves = UsdCurves(points, pieces.out_counts, g.ply, kind, g.yarn, g.yarn_ids, g.yarn_curve)
+        curves = UsdCurves(points, counts, g.ply, kind, g.yarn, g.yarn_ids, g.yarn_curve)
         radius = float(self.options.get("radius", DEFAULT_RADIUS))
         yield from usd_bytes(curves, ascii=self.format == "usda", width=2.0 * radius,
                              up_axis=self.options.get("up_axis", "Y"))

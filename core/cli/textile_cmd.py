@@ -63,7 +63,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="add the random radial perturbation of fibers and hairs")
     p.add_argument("--jobs", type=int, metavar="N",
                    help="processes that populate the work units in parallel (default: all cores); the "
-                        "output is the same whatever N (USD is written by one)")
+                        "output is the same whatever N")
     p.add_argument("--unit-vertices", type=int, metavar="V",
                    help="vertices per work unit (default: 8 million for BCC and PLY, 2 million for "
                         "text formats); bounds the memory of the units in flight")

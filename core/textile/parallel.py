@@ -24,6 +24,11 @@ at most ``jobs + 1`` units in flight, so memory stays bounded by a few units
 whatever the textile's size (:func:`unit_vertices`: units of fewer vertices
 for the wider text formats).
 
+USD files are written whole by the library, from every vertex in memory:
+the workers write their units' vertices into one shared float32 array
+(a scratch file in memory) and the caller writes the stage from it
+(closed curves, whose first vertex USD repeats, are made by the caller).
+
 A path is written under a temporary name beside it and renamed when
 complete: a failed write (a worker killed, say by the out-of-memory killer,
 which is :class:`WorkerDied` naming the unit) leaves no partial file.
@@ -40,6 +45,8 @@ import tempfile
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
+
+import numpy as np
 
 from core.errors import ParameterError
 from core.export import GeometryFile
@@ -206,7 +213,7 @@ def write_units(dest, file: GeometryFile, units: Sequence[Unit], jobs: int,
         Must cover the file's vertices in order (as :func:`~core.textile.units.split_plan`
         makes them).
     jobs : int
-        Worker processes; with 1, or one unit, or USD, the caller writes the file itself.
+        Worker processes; with 1, or one unit, the caller writes the file itself.
     progress : callable, optional
         Called with each unit's vertex count once it is written.
 
@@ -226,11 +233,13 @@ def write_units(dest, file: GeometryFile, units: Sequence[Unit], jobs: int,
             (ranges and (ranges[0][0], ranges[-1][1]) != (0, file.n_points)):
         raise ParameterError("the work units do not cover the file's vertices in order")
     with _staged(dest) as target:
-        if jobs == 1 or len(units) < 2 or file.is_usd:
+        if jobs == 1 or len(units) < 2 or (file.is_usd and file.geometry.closed is not None):
             return file.write(target, progress)
         jobs = min(jobs, len(units))
         with tempfile.TemporaryDirectory(prefix="yarnfit-parts-", dir=_scratch_dir()) as scratch, \
                 _workers(file, jobs, scratch) as pool:
+            if file.is_usd:
+                return _write_usd(target, file, units, pool, scratch, progress)
             if _in_place(target, file):
                 return _write_in_place(target, file, units, pool, progress)
             return _write_in_order(target, file, units, pool, jobs, scratch, progress)
@@ -293,3 +302,15 @@ def _write_in_order(dest, file: GeometryFile, units, pool: _Workers, jobs: int, 
                 progress(unit.n_points)
         out.write(file.footer())
         return out.tell()
+
+
+def _write_usd(dest, file: GeometryFile, units, pool: _Workers, scratch: str, progress) -> int:
+    """USD: the workers fill one shared array of every vertex, the library writes the stage from it."""
+    rows = os.path.join(scratch, "points")
+    with open(rows, "wb") as fh:
+        fh.truncate(12 * file.n_points)
+    for unit, _ in pool.results(units, lambda u: ("rows", rows), len(units)):
+        if progress is not None:
+            progress(unit.n_points)
+    points = np.memmap(rows, np.float32, mode="r", shape=(file.n_points, 3))
+    return _write_parts(dest, file.usd_chunks(points))

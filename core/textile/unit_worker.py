@@ -11,7 +11,10 @@ not copied), then answers tasks from its pipe until told to stop:
     write the part of vertices ``start .. stop-1`` into the file ``path`` at
     byte ``offset``; answer its vertex count;
 ``(index, start, stop, ("dir", directory))``
-    write the part to a new file in ``directory``; answer that file's path.
+    write the part to a new file in ``directory``; answer that file's path;
+``(index, start, stop, ("rows", path))``
+    write the vertices as float32 rows ``start .. stop-1`` of the array file
+    ``path`` (what a USD file is made from); answer their count.
 
 The answer is ``("done", index, value)``, or ``("error", index, exception)``
 when making the part raised.
@@ -25,8 +28,10 @@ import pickle
 import signal
 import tempfile
 
-import core.export  # noqa: F401  (imported once by the fork server, not by every worker)
-import core.textile.populate  # noqa: F401  (the same: a textile file's points come from it)
+import numpy as np
+
+import core.textile.populate  # noqa: F401  (imported once by the fork server: a textile's points come from it)
+from core.export import BLOCK_POINTS
 
 __all__ = ["serve", "dump_file", "load_file"]
 
@@ -63,7 +68,7 @@ def load_file(path: str, head: bytes, places: list[tuple[int, int]]):
     return pickle.loads(head, buffers=[view[a:a + n] for a, n in places])
 
 
-def _pwrite_all(fd: int, data: bytes, at: int) -> None:
+def _pwrite_all(fd: int, data, at: int) -> None:
     view = memoryview(data)
     while view:
         n = os.pwrite(fd, view, at)
@@ -89,6 +94,20 @@ def _to_file(file, start: int, stop: int, directory: str) -> str:
     return path
 
 
+def _rows(file, start: int, stop: int, path: str) -> int:
+    fd = os.open(path, os.O_WRONLY)
+    try:
+        for a in range(start, stop, BLOCK_POINTS):
+            pts = file.geometry.points(a, min(a + BLOCK_POINTS, stop)).astype(np.float32)
+            _pwrite_all(fd, pts.data.cast("B"), 12 * a)
+    finally:
+        os.close(fd)
+    return stop - start
+
+
+_TASKS = {"at": _in_place, "dir": _to_file, "rows": _rows}
+
+
 def serve(conn, path: str, head: bytes, places: list[tuple[int, int]]) -> None:
     """Make parts of the file :func:`dump_file` wrote at ``path``, as ``conn`` asks (module docstring).
 
@@ -104,8 +123,7 @@ def serve(conn, path: str, head: bytes, places: list[tuple[int, int]]) -> None:
     while (task := conn.recv()) is not None:
         index, start, stop, (how, *where) = task
         try:
-            value = (_in_place(file, start, stop, *where) if how == "at"
-                     else _to_file(file, start, stop, *where))
+            value = _TASKS[how](file, start, stop, *where)
         except Exception as exc:
             try:
                 conn.send(("error", index, exc))

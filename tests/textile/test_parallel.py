@@ -38,7 +38,7 @@ def run(inputs, fmt, jobs, unit) -> bytes:
     return out.read_bytes()
 
 
-@pytest.mark.parametrize("fmt", ["bcc", "txt", "ply"])
+@pytest.mark.parametrize("fmt", ["bcc", "txt", "ply", "usd"])
 def test_jobs_give_the_bytes_of_one_process(inputs, fmt):
     one = run(inputs, fmt, 1, 10**9)
     assert len(one) > 10_000
