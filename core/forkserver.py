@@ -2,7 +2,8 @@
 
 A fresh interpreter, started once per calling process, that imports the
 worker (:mod:`core.textile.unit_worker`) and what a file's parts are made
-with, then forks a worker whenever one is asked for: workers start warm and
+with and loads their kernels (:mod:`core.textile.warm`), then forks a
+worker whenever one is asked for: workers start warm and
 inherit nothing of the caller (its broker clients, threads, after-fork
 handlers). This module imports nothing heavy, so that a command can start
 the server first and let its imports overlap the command's own work.
@@ -17,8 +18,8 @@ import os
 __all__ = ["start_server", "default_jobs", "PRELOAD"]
 
 #: What the server imports once for all workers.
-PRELOAD = ["core.textile.unit_worker", "core.formats.bcc", "core.formats.ply", "core.formats.fiber_txt",
-           "core.formats.obj", "core.formats.mitsuba"]
+PRELOAD = ["core.textile.unit_worker", "core.textile.warm", "core.formats.bcc", "core.formats.ply",
+           "core.formats.fiber_txt", "core.formats.obj", "core.formats.mitsuba"]
 
 
 def default_jobs() -> int:
