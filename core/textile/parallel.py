@@ -141,7 +141,7 @@ class _Workers:
                     if conn in ready:
                         try:
                             status, index, value = conn.recv()
-                        except EOFError:
+                        except (EOFError, OSError):   # the worker's end closed: it is gone
                             raise _death(proc, busy.get(w), len(units)) from None
                         if status == "error":
                             raise value

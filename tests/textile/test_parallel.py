@@ -77,17 +77,20 @@ def test_bad_jobs_are_one_line_errors(inputs, capsys):
 
 @pytest.fixture(scope="module")
 def long_units(inputs, cotton1):
-    """The three loops at spacing 0.02 (about 3.4 M vertices) in units of 600 000 vertices."""
+    """The three loops at spacing 0.01 (about 6.8 M vertices) in units of 1.5 M vertices.
+
+    A unit takes longer than the killer takes to see a worker busy (tenths of a CPU second).
+    """
     params = cotton1.replace(hair_density=0.5)
-    plan = plan_textile(load_centre_curves(inputs[1], 0.02), params, spacing=0.02, seed=3, scale=0.5)
-    return plan, split_plan(plan, 600_000)
+    plan = plan_textile(load_centre_curves(inputs[1], 0.01), params, spacing=0.01, seed=3, scale=0.5)
+    return plan, split_plan(plan, 1_500_000)
 
 
 @pytest.mark.parametrize("fmt", ["bcc", "txt"])
 def test_a_killed_worker_is_an_error_naming_its_unit(tmp_path, long_units, fmt):
     """A worker SIGKILLed mid-unit (as by the out-of-memory killer): an error, and no file at all."""
     plan, units = long_units
-    killer = ThreadPoolExecutor(1).submit(kill_a_busy_worker, os.getpid())
+    killer = ThreadPoolExecutor(1).submit(kill_a_busy_worker, os.getpid(), 0.05)
     message = rf"killed by signal 9 \(SIGKILL\) while making unit \d+ of {len(units)} \(vertices \d+\.\.\d+\)"
     with pytest.raises(WorkerDied, match=message):
         write_units(tmp_path / f"dies.{fmt}", export(plan, fmt), units, 2)
@@ -99,10 +102,10 @@ def test_the_command_reports_a_killed_worker_in_one_line(inputs, tmp_path):
     root, curves, params = inputs
     out = tmp_path / "dies.txt"
     command = [sys.executable, "-c", "import sys; from core.cli import main; sys.exit(main(sys.argv[1:]))",
-               "textile", curves, params, "-o", str(out), "--spacing", "0.02", "--seed", "3",
-               "--scale", "0.5", "--jobs", "2", "--unit-vertices", "600000"]
+               "textile", curves, params, "-o", str(out), "--spacing", "0.01", "--seed", "3",
+               "--scale", "0.5", "--jobs", "2", "--unit-vertices", "1500000"]
     proc = subprocess.Popen(command, cwd=Path(__file__).parents[2], stderr=subprocess.PIPE, text=True)
-    killed = kill_a_busy_worker(proc.pid)
+    killed = kill_a_busy_worker(proc.pid, 0.05)
     err = proc.communicate(timeout=600)[1]
     assert killed is not None and proc.returncode == 1
     assert err.startswith("yarnfit textile: error: a worker process was killed by signal 9 (SIGKILL) while "
