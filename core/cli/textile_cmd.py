@@ -22,18 +22,22 @@ def run_textile(args: argparse.Namespace) -> int:
     int
         The exit status, 0.
     """
+    from core.forkserver import default_jobs, start_server
+
+    if (default_jobs() if args.jobs is None else args.jobs) > 1:
+        start_server()   # the workers' interpreter starts while this one imports, reads and plans
     from core.export import export
     from core.params_io import load_params
     from core.textile import load_centre_curves, plan_textile, split_plan
-    from core.textile.parallel import check_count, default_jobs, unit_vertices, write_units
+    from core.textile.parallel import check_count, unit_vertices, write_units
 
-    params, _ = load_params(args.params)
+    jobs = default_jobs() if args.jobs is None else check_count(args.jobs, "--jobs")
     fmt = output_format(args, "bcc")
+    params, _ = load_params(args.params)
     curves = load_centre_curves(args.curves, args.spacing)
     plan = plan_textile(curves, params, spacing=args.spacing, seed=args.seed, scale=args.scale,
                         perturb=args.perturb)
     file = export(plan, fmt, yarn_ids=default_yarn_id(args))
-    jobs = default_jobs() if args.jobs is None else check_count(args.jobs, "--jobs")
     per_unit = (unit_vertices(file) if args.unit_vertices is None
                 else check_count(args.unit_vertices, "--unit-vertices"))
     units = split_plan(plan, per_unit)
@@ -78,7 +82,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="add the random radial perturbation of fibers and hairs")
     p.add_argument("--jobs", type=int, metavar="N",
                    help="processes that populate the work units in parallel (default: all cores); the "
-                        "output is the same whatever N (USD is written by one)")
+                        "output is the same whatever N")
     p.add_argument("--unit-vertices", type=int, metavar="V",
                    help="vertices per work unit (default: 8 million for BCC and PLY, 2 million for "
                         "text formats); bounds the memory of the units in flight")
