@@ -1171,6 +1171,103 @@ paths:
               schema:
                 $ref: '#/components/schemas/ErrorBody'
           description: Too Many Requests
+    get:
+      tags:
+      - textiles
+      summary: Your textile jobs, newest first
+      operationId: list_textiles_textiles_get
+      parameters:
+      - name: state
+        in: query
+        required: false
+        schema:
+          anyOf:
+          - enum:
+            - queued
+            - planning
+            - running
+            - succeeded
+            - failed
+            type: string
+          - type: 'null'
+          title: State
+      - name: limit
+        in: query
+        required: false
+        schema:
+          type: integer
+          maximum: 200
+          minimum: 1
+          default: 50
+          title: Limit
+      - name: offset
+        in: query
+        required: false
+        schema:
+          type: integer
+          maximum: 1000000000
+          minimum: 0
+          default: 0
+          title: Offset
+      - name: x-api-key
+        in: header
+        required: false
+        schema:
+          anyOf:
+          - type: string
+          - type: 'null'
+          description: API key (`yarnfit apikey create NAME`)
+          title: X-Api-Key
+        description: API key (`yarnfit apikey create NAME`)
+      responses:
+        '200':
+          description: Successful Response
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/TextilePage'
+        '400':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Bad Request
+        '401':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Unauthorized
+        '403':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Forbidden
+        '404':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Not Found
+        '413':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Request Entity Too Large
+        '422':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Unprocessable Entity
+        '429':
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ErrorBody'
+          description: Too Many Requests
   /textiles/{job_id}:
     get:
       tags:
@@ -1914,10 +2011,12 @@ components:
           type: string
           enum:
           - queued
+          - planning
           - running
           - succeeded
           - failed
           title: State
+          description: queued (waiting for a worker to plan it), planning, running, succeeded or failed
         format:
           type: string
           title: Format
@@ -1925,14 +2024,23 @@ components:
           type: integer
           title: Curves
         fibers:
-          type: integer
+          anyOf:
+          - type: integer
+          - type: 'null'
           title: Fibers
+          description: fiber curves, once planned
         vertices:
-          type: integer
+          anyOf:
+          - type: integer
+          - type: 'null'
           title: Vertices
+          description: fiber vertices, once planned
         units:
-          type: integer
+          anyOf:
+          - type: integer
+          - type: 'null'
           title: Units
+          description: work units, once planned
         units_done:
           type: integer
           title: Units Done
@@ -2017,6 +2125,29 @@ components:
       - started_at
       - finished_at
       title: TextileOut
+    TextilePage:
+      properties:
+        items:
+          items:
+            $ref: '#/components/schemas/TextileOut'
+          type: array
+          title: Items
+        total:
+          type: integer
+          title: Total
+        limit:
+          type: integer
+          title: Limit
+        offset:
+          type: integer
+          title: Offset
+      type: object
+      required:
+      - items
+      - total
+      - limit
+      - offset
+      title: TextilePage
     UploadOut:
       properties:
         role:

@@ -204,6 +204,11 @@ class TextileJob(Base):
     kind (NumPy ``.npz``), ``header_blob`` the file's first bytes. The file is
     ``header + unit 0 + unit 1 + ...``; ``total_bytes`` is exact from the plan
     for formats of fixed record size, else known when the last unit is done.
+
+    A job is planned by a worker (:mod:`worker.textile_plan`): ``queued`` until
+    then (``plan_blob``, ``header_blob`` empty, the counts 0), ``planning``
+    under the lease ``plan_owner`` / ``plan_expires_at`` (the claim names the
+    blobs the attempt writes), then ``running`` with its units.
     """
 
     __tablename__ = "textile_jobs"
@@ -233,6 +238,9 @@ class TextileJob(Base):
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     started_at: Mapped[datetime | None] = mapped_column(default=None)
     finished_at: Mapped[datetime | None] = mapped_column(default=None)
+    plan_attempts: Mapped[int] = mapped_column(Integer, default=0, server_default="0")
+    plan_owner: Mapped[str | None] = mapped_column(String(200), default=None)
+    plan_expires_at: Mapped[datetime | None] = mapped_column(default=None)
     updated_at: Mapped[datetime] = mapped_column(default=utcnow, onupdate=utcnow)
 
     units: Mapped[list[TextileUnit]] = relationship(

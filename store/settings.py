@@ -72,6 +72,8 @@ class Settings(BaseSettings):
         default=15.0, gt=0.0, description="how often each worker looks for lost or abandoned fit jobs"
     )
     max_textile_curves: int = Field(default=100_000, gt=0, description="yarn curves per textile job")
+    textile_plan_jobs: int = Field(default=0, ge=0, description="processes a worker plans a textile job "
+                                                                 "in; 0 = one per core")
     max_textile_vertices: int = Field(default=2_000_000_000, gt=0, description="fiber vertices per textile")
     max_textile_bytes: int = Field(default=50 * 1024**3, gt=0, description="output file of a textile job")
     textile_unit_vertices: int = Field(default=8_000_000, gt=0,

@@ -32,7 +32,7 @@ from store.settings import Settings, get_settings
 
 __all__ = ["make_celery", "is_embedded_broker", "prune_embedded_broker", "prepare_embedded_broker",
            "FIT_QUEUE", "FIT_TASK", "RENDER_QUEUE", "RENDER_TASK", "TEXTILE_QUEUE", "TEXTILE_TASK",
-           "QUEUES"]
+           "TEXTILE_PLAN_TASK", "QUEUES"]
 
 #: The queue the fit tasks go through, and the registered name of the fit task
 #: (:func:`worker.tasks.fit_job`).
@@ -45,9 +45,11 @@ RENDER_QUEUE = "yarnfit.renders"
 RENDER_TASK = "yarnfit.render_preview"
 
 #: The queue of textile work units, and the registered name of the unit task
-#: (:func:`worker.textile_tasks.textile_unit_task`).
+#: (:func:`worker.textile_tasks.textile_unit_task`); a job's planning goes through it too
+#: (:func:`worker.textile_plan.textile_plan_task`).
 TEXTILE_QUEUE = "yarnfit.textiles"
 TEXTILE_TASK = "yarnfit.textile_unit"
+TEXTILE_PLAN_TASK = "yarnfit.textile_plan"
 QUEUES = (FIT_QUEUE, RENDER_QUEUE, TEXTILE_QUEUE)
 
 #: Seconds beyond the soft time limit before the pool kills a task's process.
@@ -77,14 +79,16 @@ def make_celery(settings: Settings | None = None) -> Celery:
     """A Celery app for ``settings`` (default: the process settings)."""
     settings = settings or get_settings()
     embedded = is_embedded_broker(settings.broker_url)
-    celery = Celery("yarnfit", broker=settings.broker_url, include=["worker.tasks", "worker.render_tasks",
-                                                                 "worker.textile_tasks"])
+    celery = Celery("yarnfit", broker=settings.broker_url,
+                    include=["worker.tasks", "worker.render_tasks", "worker.textile_tasks",
+                             "worker.textile_plan"])
     celery.conf.update(
         broker_transport_options=_transport_options(settings),
         broker_connection_retry_on_startup=True,
         task_default_queue=FIT_QUEUE,
         task_queues=tuple(Queue(q, Exchange(q), routing_key=q) for q in QUEUES),
-        task_routes={RENDER_TASK: {"queue": RENDER_QUEUE}, TEXTILE_TASK: {"queue": TEXTILE_QUEUE}},
+        task_routes={RENDER_TASK: {"queue": RENDER_QUEUE}, TEXTILE_TASK: {"queue": TEXTILE_QUEUE},
+                     TEXTILE_PLAN_TASK: {"queue": TEXTILE_QUEUE}},
         task_serializer="json",
         accept_content=["json"],
         task_ignore_result=True,

@@ -1,5 +1,8 @@
 """Textile jobs: the plan of a job's work units, the unit task, and the units' ledger.
 
+A job is planned by a worker first (:mod:`worker.textile_plan`), which adds
+the unit rows and sends the units.
+
 A textile job populates yarn centre curves with fibers (:mod:`core.textile`)
 and writes one geometry file. The curves are split into *runs* of consecutive
 curves that share a yarn; each run is a textile of its own
@@ -63,6 +66,7 @@ from worker.dispatch import Sweeper, queue_size
 from worker.ledger import new_lease_owner
 
 __all__ = ["JobPlan", "PlannedUnit", "plan_job", "run_textiles", "yarn_radius", "header_bytes", "unit_bytes",
+           "keep_inputs",
            "claim_unit", "complete_unit", "run_unit", "enqueue_unit", "sweep", "textile_unit_task",
            "MAX_UNIT_ATTEMPTS", "TRAILER_RUN"]
 
@@ -132,9 +136,9 @@ class JobPlan:
         return buf.getvalue()
 
 
-def plan_job(textiles: list[Textile], unit_vertices: int, max_vertices: int) -> JobPlan:
-    """Plan the fibers of every run (:func:`run_textiles`) and cut them into units of about
-    ``unit_vertices`` vertices, plus the trailer unit.
+def plan_job(textiles: list[Textile], unit_vertices: int, max_vertices: int, jobs: int = 1) -> JobPlan:
+    """Plan the fibers of every run (:func:`run_textiles`, in ``jobs`` processes) and cut them into
+    units of about ``unit_vertices`` vertices, plus the trailer unit.
 
     Raises :class:`core.errors.ParameterError` for settings the generator refuses.
     """
@@ -142,7 +146,8 @@ def plan_job(textiles: list[Textile], unit_vertices: int, max_vertices: int) -> 
     offset = first_curve = 0
     for r, textile in enumerate(textiles):
         plan = plan_textile(textile.centre, textile.params, spacing=textile.spacing, seed=textile.seed,
-                            scale=textile.scale, perturb=textile.perturb, max_vertices=max_vertices)
+                            scale=textile.scale, perturb=textile.perturb, max_vertices=max_vertices,
+                            jobs=jobs)
         for u in split_plan(plan, unit_vertices):
             units.append(PlannedUnit(r, u.to_json(), offset + u.start, offset + u.stop))
         parts.append((plan.counts, plan.ply, plan.fiber_kind, plan.yarn + first_curve))
@@ -381,6 +386,12 @@ def _touch(engine: Engine, job_id: str, index: int, now: datetime, *conditions) 
 # -- the task -------------------------------------------------------------------------------
 
 _inputs: dict[str, tuple] = {}
+
+
+def keep_inputs(job_id: str, textiles: list[Textile], arrays: dict[str, np.ndarray]) -> None:
+    """Keep a job's run textiles and plan arrays for its units in this process (the planner's)."""
+    _inputs.clear()
+    _inputs[job_id] = (textiles, arrays)
 
 
 def _job_inputs(job: TextileJob, blobs: BlobStore) -> tuple:

@@ -331,7 +331,7 @@ async function yarnView(ctx, id) {
 
 // ---------------------------------------------------------------- jobs
 
-const running = (job) => job.state === "queued" || job.state === "running";
+const running = (job) => job.state === "queued" || job.state === "planning" || job.state === "running";
 
 function progressOf(job) {
   const pct = Math.round(100 * (job.progress || 0));
@@ -399,17 +399,53 @@ async function jobView(ctx, id) {
   await followJob(ctx, id, slot);
 }
 
+// A textile job's time left: the service's estimate (from the rate of its finished units).
+function textileEta(job) {
+  if (job.state !== "running" || job.eta_s == null) return "—";
+  const left = Math.ceil(job.eta_s);
+  return left < 90 ? `≈ ${left} s` : `≈ ${Math.ceil(left / 60)} min`;
+}
+
+function textileResult(job) {
+  if (job.state === "failed") return h("span", { class: "reason" }, job.reason || "failed");
+  if (job.state === "succeeded") return `${job.format}, ${(job.total_bytes ?? job.bytes).toLocaleString()} B`;
+  return job.state === "queued" || job.state === "planning" ? "being planned" : "—";
+}
+
+function textileTable(page, offset, turn) {
+  const table = h("table", { class: "jobs textiles" }, h("caption", {}, `Textile jobs of this key (${page.total})`),
+    h("thead", {}, h("tr", {}, ["Job", "Curves", "State", "Units", "Vertices", "Progress", "Time left", "Created", "Result"]
+      .map((t) => h("th", { scope: "col", class: ["Curves", "Units", "Vertices"].includes(t) ? "num" : null }, t)))),
+    h("tbody", {}, page.items.length ? page.items.map((j) => h("tr", { "data-id": j.id, "data-state": j.state },
+      h("td", {}, h("code", { title: j.id }, shortId(j.id))), h("td", { class: "num" }, `${j.curves} (${j.upload})`),
+      h("td", {}, badge(j.state)),
+      h("td", { class: "num units" }, j.units == null ? "—" : `${j.units_done} / ${j.units}`),
+      h("td", { class: "num" }, j.vertices == null ? "—" : j.vertices.toLocaleString()),
+      h("td", {}, progressOf(j)), h("td", { class: "eta" }, textileEta(j)),
+      h("td", {}, when(j.created_at)), h("td", {}, textileResult(j))))
+      : h("tr", {}, h("td", { colspan: 9, class: "empty" }, "No textile jobs yet (POST /textiles)."))));
+  const pager = h("div", { class: "pager" },
+    h("button", { type: "button", disabled: offset === 0, onclick: turn(offset - PAGE_SIZE) }, "← Newer"),
+    h("span", { class: "summary" }, `${page.total ? offset + 1 : 0}–${offset + page.items.length} of ${page.total}`),
+    h("button", { type: "button", disabled: offset + page.items.length >= page.total, onclick: turn(offset + PAGE_SIZE) }, "Older →"));
+  return [table, pager];
+}
+
 async function jobsView(ctx, query) {
   const offset = Math.max(0, Number(query.get("offset")) || 0);
+  const textileOffset = Math.max(0, Number(query.get("textiles")) || 0);
   const slot = h("div", {});
   const status = h("p", { class: "hint", id: "jobs-status" });
-  view().replaceChildren(h("h1", {}, "Fit jobs"), keyPanel(() => route()),
+  view().replaceChildren(h("h1", {}, "Jobs"), keyPanel(() => route()),
     h("p", {}, h("a", { href: "#/upload" }, "Upload measured fibers"), " to start a fit."), status, slot);
-  if (!getKey()) { slot.append(h("p", {}, "Fit jobs belong to an API key: enter yours to list them.")); return; }
+  if (!getKey()) { slot.append(h("p", {}, "Fit and textile jobs belong to an API key: enter yours to list them.")); return; }
   while (!ctx.signal.aborted) {
-    let page;
+    let page, textiles;
     try {
-      page = (await api(`/fits?limit=${PAGE_SIZE}&offset=${offset}`, { key: getKey(), signal: ctx.signal })).data;
+      [page, textiles] = (await Promise.all([
+        api(`/fits?limit=${PAGE_SIZE}&offset=${offset}`, { key: getKey(), signal: ctx.signal }),
+        api(`/textiles?limit=${PAGE_SIZE}&offset=${textileOffset}`, { key: getKey(), signal: ctx.signal }),
+      ])).map((r) => r.data);
     } catch (e) {
       if (e.name !== "AbortError") slot.replaceChildren(inlineError(e));
       return;
@@ -424,13 +460,14 @@ async function jobsView(ctx, query) {
         h("td", {}, when(j.created_at)),
         h("td", {}, j.yarn_id ? yarnLink(j.yarn_id, "fitted yarn") : j.reason ? h("span", { class: "reason" }, j.reason) : "—")))
         : h("tr", {}, h("td", { colspan: 9, class: "empty" }, "No fit jobs yet: ", h("a", { href: "#/upload" }, "upload fibers"), "."))));
-    const turn = (to) => () => { location.hash = `#/jobs?offset=${Math.max(0, to)}`; };
+    const turn = (to) => () => { location.hash = `#/jobs?offset=${Math.max(0, to)}&textiles=${textileOffset}`; };
+    const turnTextiles = (to) => () => { location.hash = `#/jobs?offset=${offset}&textiles=${Math.max(0, to)}`; };
     const pager = h("div", { class: "pager" },
       h("button", { type: "button", disabled: offset === 0, onclick: turn(offset - PAGE_SIZE) }, "← Newer"),
       h("span", { class: "summary" }, `${page.total ? offset + 1 : 0}–${offset + page.items.length} of ${page.total}`),
       h("button", { type: "button", disabled: offset + page.items.length >= page.total, onclick: turn(offset + PAGE_SIZE) }, "Older →"));
-    slot.replaceChildren(table, pager);
-    const live = page.items.some(running);
+    slot.replaceChildren(table, pager, ...textileTable(textiles, textileOffset, turnTextiles));
+    const live = page.items.some(running) || textiles.items.some(running);
     status.textContent = live ? `Jobs are running; refreshing every ${JOBS_POLL_MS / 1000} s.` : `Updated ${new Date().toLocaleTimeString()}.`;
     if (!live) return;
     await sleep(JOBS_POLL_MS, ctx.signal);

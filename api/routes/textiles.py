@@ -2,11 +2,13 @@
 
 ``POST /textiles`` reads and checks the curves (BCC ``PL``/``C0``/``BS``, OBJ
 polylines, the authors' txt; anything wrong is a 4xx naming it), resolves the
-yarns, refuses textiles over the limits (413), plans every fiber and writes the
-job and its work units (:mod:`worker.textile_tasks`) in one transaction before
-the units go to the queue. ``GET /textiles/{id}/geometry`` streams the header
-and the units' blobs in order as one file, with exact ``Content-Length``,
-single ``Range`` requests and an ``ETag``.
+yarns, refuses uploads over the size and curve-count limits (413), writes a
+``queued`` job and sends its planning to a worker (:mod:`worker.textile_plan`:
+the vertex and byte limits, the plan of every fiber, the work units of
+:mod:`worker.textile_tasks`). ``GET /textiles`` lists the caller's jobs;
+``GET /textiles/{id}/geometry`` streams the header and the units' blobs in
+order as one file, with exact ``Content-Length``, single ``Range`` requests
+and an ``ETag``.
 """
 
 from __future__ import annotations
@@ -16,30 +18,26 @@ import re
 from datetime import datetime
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, File, Form, Header, Response, UploadFile
+from fastapi import APIRouter, File, Form, Header, Query, Response, UploadFile
 from fastapi.responses import StreamingResponse
 from pydantic import BaseModel, Field
-from sqlalchemy import select
+from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from api.deps import BlobsDep, CurrentKey, SessionDep, SettingsDep
 from api.errors import ERROR_RESPONSES, ApiError
 from core import export, formats
-from core.errors import FormatError, ParameterError
-from core.generate import vertex_bound
+from core.errors import FormatError
 from core.model import YarnParams
 from store.blobs import BlobStore, BlobTooLarge
 from store.models import TextileJob, TextileUnit, Yarn, utcnow
 
-__all__ = ["router", "textile_out", "TextileOut"]
+__all__ = ["router", "textile_out", "TextileOut", "TextilePage"]
 
 router = APIRouter(tags=["textiles"], responses=ERROR_RESPONSES)
 
 _CHUNK = 1 << 20
-#: Most bytes a vertex takes in each format (with its share of curve headers), for refusing
-#: an output over the byte limit before planning; the text formats print at most 16 characters
-#: a coordinate (``%.9g``).
-_BYTES_PER_VERTEX = {"bcc": 16, "ply": 20, "txt": 52, "obj": 72, "mitsuba": 70}
+_STATES = Literal["queued", "planning", "running", "succeeded", "failed"]
 
 
 class RunOut(BaseModel):
@@ -52,12 +50,13 @@ class RunOut(BaseModel):
 
 class TextileOut(BaseModel):
     id: str
-    state: Literal["queued", "running", "succeeded", "failed"]
+    state: _STATES = Field(description="queued (waiting for a worker to plan it), planning, running, "
+                                       "succeeded or failed")
     format: str
     curves: int
-    fibers: int
-    vertices: int
-    units: int
+    fibers: int | None = Field(description="fiber curves, once planned")
+    vertices: int | None = Field(description="fiber vertices, once planned")
+    units: int | None = Field(description="work units, once planned")
     units_done: int
     vertices_done: int
     bytes: int = Field(description="bytes of the file computed so far (header and finished units)")
@@ -74,18 +73,27 @@ class TextileOut(BaseModel):
     finished_at: datetime | None
 
 
+class TextilePage(BaseModel):
+    items: list[TextileOut]
+    total: int
+    limit: int
+    offset: int
+
+
 def textile_out(job: TextileJob) -> TextileOut:
+    planned = job.state not in ("queued", "planning") and job.n_units > 0
     eta = None
     if job.state == "running" and job.started_at is not None and job.vertices_done > 0:
         elapsed = (utcnow() - job.started_at).total_seconds()
         eta = max(0.0, elapsed * (job.n_vertices - job.vertices_done) / job.vertices_done)
     o = job.options
     return TextileOut(
-        id=job.id, state=job.state, format=job.format, curves=job.n_curves, fibers=job.n_fibers,
-        vertices=job.n_vertices, units=job.n_units, units_done=job.units_done,
+        id=job.id, state=job.state, format=job.format, curves=job.n_curves,
+        fibers=job.n_fibers if planned else None, vertices=job.n_vertices if planned else None,
+        units=job.n_units if planned else None, units_done=job.units_done,
         vertices_done=job.vertices_done, bytes=job.header_size + job.bytes_done, total_bytes=job.total_bytes,
-        progress=job.units_done / job.n_units, eta_s=eta, reason=job.reason, spacing=o["spacing"],
-        perturb=o["perturb"], upload=job.upload_name,
+        progress=job.units_done / job.n_units if planned else 0.0, eta_s=eta, reason=job.reason,
+        spacing=o["spacing"], perturb=o["perturb"], upload=job.upload_name,
         runs=[RunOut(**{k: r[k] for k in ("start", "stop", "yarn_id", "scale", "seed")}) for r in o["runs"]],
         created_at=job.created_at, started_at=job.started_at, finished_at=job.finished_at)
 
@@ -149,23 +157,6 @@ def _store_upload(blobs: BlobStore, upload: UploadFile, limit: int) -> tuple[str
     return name, key, size, digest
 
 
-def _check_limits(textiles, fmt: str, settings) -> None:
-    n = sum(len(t) for t in textiles)
-    if n > settings.max_textile_curves:
-        raise ApiError(413, "too_large", f"curves: {n} yarn curves are more than the limit of "
-                       f"{settings.max_textile_curves}", "curves")
-    bound = sum(vertex_bound(t.params, t.sample(c)) for t in textiles for c in range(len(t)))
-    if bound > settings.max_textile_vertices:
-        raise ApiError(413, "too_large", f"the textile would have up to {bound} fiber vertices, more "
-                       f"than the limit of {settings.max_textile_vertices}; coarsen the spacing or send "
-                       "fewer curves",
-                       "spacing")
-    if bound * _BYTES_PER_VERTEX[fmt] > settings.max_textile_bytes:
-        raise ApiError(413, "too_large", f"the {fmt} file of up to {bound} vertices could exceed the "
-                       f"limit of {settings.max_textile_bytes} bytes; coarsen the spacing, send fewer "
-                       "curves or choose bcc", "format")
-
-
 @router.post("/textiles", status_code=202, response_model=TextileOut,
              summary="Upload yarn centre curves and queue their population with fibers")
 def create_textile(
@@ -191,7 +182,7 @@ def create_textile(
     format: Annotated[str, Form(max_length=20, description="bcc, txt, obj, ply or mitsuba")] = "bcc",
     perturb: Annotated[bool, Form(description="the generator's radial perturbation")] = False,
 ) -> TextileOut:
-    from worker.textile_tasks import enqueue_unit, header_bytes, plan_job
+    from worker.textile_plan import enqueue_plan
 
     if format in ("usd", "usda"):
         raise ApiError(422, "invalid", "format: USD files are written whole and cannot be assembled from "
@@ -204,71 +195,60 @@ def create_textile(
     if yarn is None and not yarns:
         raise ApiError(422, "invalid", "give a yarn id in 'yarn' or a curve -> yarn map in 'yarns'", "yarn")
     name, upload_key, size, digest = _store_upload(blobs, curves, settings.max_upload_bytes)
-    written = [upload_key]
-    form = {"spacing": spacing, "seed": seed, "scale": scale, "yarn_radius": yarn_radius, "yarn": yarn,
-            "yarns": yarns, "perturb": perturb, "format": format}
     try:
-        runs, textiles = _validated(blobs, upload_key, name, session, form, settings)
-        try:
-            plan = plan_job(textiles, settings.textile_unit_vertices, settings.max_textile_vertices)
-        except ParameterError as exc:
-            raise ApiError(422, "invalid", str(exc)) from None
-        header, total = header_bytes(format, plan.arrays)
-        if total is not None and total > settings.max_textile_bytes:
-            raise ApiError(413, "too_large", f"the {format} file would be {total} bytes, more than the "
-                           f"limit of {settings.max_textile_bytes}", "format")
-        plan_key = blobs.put([plan.arrays_npz()])[0]
-        written.append(plan_key)
-        header_key = blobs.put([header])[0]
-        written.append(header_key)
-        options = {"spacing": spacing, "perturb": perturb, "runs": runs}
-        job = TextileJob(owner_id=key.id, format=format, options=options, upload_name=name,
-                         upload_blob=upload_key, upload_size=size, upload_sha256=digest, plan_blob=plan_key,
-                         header_blob=header_key, header_size=len(header),
-                         n_curves=sum(len(t) for t in textiles),
-                         n_fibers=len(plan.counts), n_vertices=plan.n_vertices, n_units=len(plan.units),
-                         total_bytes=total)
-        job.units = [TextileUnit(index=i, run=u.run, spec=u.spec, start=u.start, stop=u.stop)
-                     for i, u in enumerate(plan.units)]
+        n = _checked_curve_count(blobs, upload_key, name, settings)
+        runs = _runs(session, _curve_yarns(n, yarn, yarns), seed, scale, yarn_radius)
+        job = TextileJob(owner_id=key.id, format=format, options={"spacing": spacing, "perturb": perturb,
+                                                                   "runs": runs},
+                         upload_name=name, upload_blob=upload_key, upload_size=size, upload_sha256=digest,
+                         plan_blob="", header_blob="", header_size=0, n_curves=n, n_fibers=0, n_vertices=0,
+                         n_units=0)
         session.add(job)
         session.commit()
     except BaseException:
-        for k in written:
-            blobs.delete(k)
+        blobs.delete(upload_key)
         raise
     from worker.app import app_for
 
-    celery = app_for(settings)
-    for i in range(job.n_units):
-        enqueue_unit(job.id, i, celery)
     session.refresh(job)
+    out = textile_out(job)  # as queued: a worker may take it at once
+    enqueue_plan(job.id, app_for(settings))
     response.headers["Location"] = f"/textiles/{job.id}"
-    return textile_out(job)
+    return out
 
 
-def _validated(blobs: BlobStore, upload_key: str, name: str, session: Session, form: dict, settings):
-    """Read and check the curves, resolve the yarns and apply the limits: the runs and their textiles."""
-    from core.textile import load_centre_curves
-    from worker.textile_tasks import run_textiles
+def _checked_curve_count(blobs: BlobStore, upload_key: str, name: str, settings) -> int:
+    """Read and check the uploaded curves as stored (no spline evaluated); their number, within
+    the curve-count limit."""
+    from core.textile.curves import read_control_curves
 
     path = blobs.path(upload_key)
     try:
-        curves = load_centre_curves(path, form["spacing"], name=name)
-        if len(curves) > settings.max_textile_curves:
-            raise ApiError(413, "too_large", f"curves ({name!r}): {len(curves)} yarn curves are more "
-                           f"than the limit of {settings.max_textile_curves}", "curves")
-        runs = _runs(session, _curve_yarns(len(curves), form["yarn"], form["yarns"]), form["seed"],
-                     form["scale"], form["yarn_radius"])
-        textiles = run_textiles(curves, {"spacing": form["spacing"], "perturb": form["perturb"],
-                                         "runs": runs})
+        control, _type = read_control_curves(path, name=name)
     except FormatError as exc:
         msg = str(exc).replace(str(path), name).removeprefix("input: ")  # the core's name for bytes
         raise ApiError(422, "bad_file", f"curves: {msg if msg.startswith(name) else f'{name}: {msg}'}",
                        "curves") from None
-    except ParameterError as exc:
-        raise ApiError(422, "invalid", str(exc)) from None
-    _check_limits(textiles, form["format"], settings)
-    return runs, textiles
+    if len(control) > settings.max_textile_curves:
+        raise ApiError(413, "too_large", f"curves ({name!r}): {len(control)} yarn curves are more "
+                       f"than the limit of {settings.max_textile_curves}", "curves")
+    return len(control)
+
+
+@router.get("/textiles", response_model=TextilePage, summary="Your textile jobs, newest first")
+def list_textiles(
+    session: SessionDep, key: CurrentKey,
+    state: _STATES | None = None,
+    limit: Annotated[int, Query(ge=1, le=200)] = 50,
+    offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
+) -> TextilePage:
+    q = select(TextileJob).where(TextileJob.owner_id == key.id)
+    if state is not None:
+        q = q.where(TextileJob.state == state)
+    total = session.scalar(select(func.count()).select_from(q.subquery()))
+    rows = session.scalars(q.order_by(TextileJob.created_at.desc(), TextileJob.id)
+                           .limit(limit).offset(offset))
+    return TextilePage(items=[textile_out(j) for j in rows], total=total, limit=limit, offset=offset)
 
 
 def _own_job(session: Session, job_id: str, key) -> TextileJob:
@@ -343,7 +323,8 @@ def get_textile_geometry(
 ) -> Response:
     job = _own_job(session, job_id, key)
     if job.state != "succeeded":
-        detail = f": {job.reason}" if job.reason else f" ({job.units_done} of {job.n_units} units done)"
+        detail = (f": {job.reason}" if job.reason else f" ({job.units_done} of {job.n_units} units done)"
+                  if job.state == "running" else "")
         raise ApiError(409, "not_ready", f"textile job {job.id} is {job.state}{detail}")
     parts = [(job.header_blob, job.header_size)] + [(u.blob_key, u.size) for u in job.units]
     total, etag = job.total_bytes, f'"{job.etag}"'
@@ -369,7 +350,7 @@ def get_textile_geometry(
 @router.delete("/textiles/{job_id}", status_code=204, summary="Delete a textile job and its files")
 def delete_textile(job_id: str, session: SessionDep, blobs: BlobsDep, key: CurrentKey) -> Response:
     job = _own_job(session, job_id, key)
-    keys = [job.upload_blob, job.plan_blob, job.header_blob]
+    keys = [k for k in (job.upload_blob, job.plan_blob, job.header_blob) if k]
     keys += session.scalars(select(TextileUnit.attempt_blob).where(TextileUnit.job_id == job.id,
                                                                    TextileUnit.attempt_blob.is_not(None))).all()
     session.delete(job)

@@ -129,11 +129,19 @@ def _loop_spans(fibers, js, phases, radii, cos_ph, sin_ph, n, spacing, fiber_pit
         k = _candidate_vertex(js[i], psi0, dpsi)
         args = (n, spacing, fiber_pitch, frequency, radii[f], r_min, r_max, cos_ph[f], sin_ph[f])
         a = max(k - LOOP_HALF_SPAN, 0)
-        while a > 0 and relative_radius_at(a - 1, *args) < relative_radius_at(a, *args):
-            a -= 1
+        r = relative_radius_at(a, *args)
+        while a > 0:
+            r_next = relative_radius_at(a - 1, *args)
+            if not r_next < r:
+                break
+            a, r = a - 1, r_next
         b = min(k + LOOP_HALF_SPAN, n - 1)
-        while b < n - 1 and relative_radius_at(b + 1, *args) < relative_radius_at(b, *args):
-            b += 1
+        r = relative_radius_at(b, *args)
+        while b < n - 1:
+            r_next = relative_radius_at(b + 1, *args)
+            if not r_next < r:
+                break
+            b, r = b + 1, r_next
         peak[i] = k
         k0[i] = a
         k1[i] = b
@@ -290,9 +298,18 @@ def hair_z(z_start, z_end, i):
 
 @njit(cache=True)
 def _kept_vertices(z_start, z_end, z_lo, z_hi):
-    """Vertices before the first one outside [z_lo, z_hi], for each hair."""
+    """Vertices before the first one outside [z_lo, z_hi], for each hair.
+
+    z is monotonic in the vertex index (each rounding step of :func:`hair_z` is), so a hair
+    whose first and last vertices are inside keeps all of them.
+    """
     out = np.empty(len(z_start), np.int64)
+    last = HAIR_VERTICES - 1
     for h in range(len(z_start)):
+        if (z_lo <= hair_z(z_start[h], z_end[h], 0) <= z_hi
+                and z_lo <= hair_z(z_start[h], z_end[h], last) <= z_hi):
+            out[h] = HAIR_VERTICES
+            continue
         i = 0
         while i < HAIR_VERTICES and z_lo <= hair_z(z_start[h], z_end[h], i) <= z_hi:
             i += 1

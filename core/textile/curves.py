@@ -19,6 +19,7 @@ from core.curves_eval import evaluate
 from core.errors import FormatError, ParameterError
 
 __all__ = ["CentreCurves", "centre_curves", "check_curves", "check_spacing", "resample", "load_centre_curves",
+           "read_control_curves",
            "MAX_SAMPLES_PER_SEGMENT"]
 
 MAX_SAMPLES_PER_SEGMENT = 64  # spline evaluation density cap when reading control points
@@ -209,6 +210,33 @@ def check_spacing(spacing, name: str = "spacing") -> float:
     return spacing
 
 
+def read_control_curves(source, name: str | None = None) -> tuple[Curves, str]:
+    """The curves of a curve file as stored, checked (:func:`check_curves`), and their type.
+
+    A BCC file gives its points (``PL`` polylines, ``C0`` Catmull-Rom or ``BS``
+    cubic B-spline control points) and curve type; the other formats give
+    polylines (type ``PL``). Cheap: no spline is evaluated.
+
+    Raises
+    ------
+    FormatError
+        An unreadable file or degenerate curves (named by curve and control point).
+    """
+    from core.formats import detect_format, read_curves
+    from core.formats._io import load_source
+    from core.formats.bcc import parse_bcc
+
+    src = load_source(source)
+    label = name or src.name
+    if detect_format(src.data) != "bcc":
+        curves = read_curves(src.data)
+        check_curves(curves, curves.is_closed(), label)
+        return curves, "PL"
+    bcc = parse_bcc(src.data, label)
+    check_curves(bcc.curves, bcc.curves.is_closed(), label)
+    return bcc.curves, bcc.curve_type
+
+
 def load_centre_curves(source, spacing: float, name: str | None = None) -> Curves:
     """Yarn centre polylines from a curve file (BCC splines are evaluated).
 
@@ -216,26 +244,14 @@ def load_centre_curves(source, spacing: float, name: str | None = None) -> Curve
     points is evaluated with :func:`core.curves_eval.evaluate` at enough
     samples per segment that the polyline's vertices are about ``spacing``
     apart (at most :data:`MAX_SAMPLES_PER_SEGMENT`). Control points are
-    checked first, so a degenerate input is reported by control point.
-    Other formats are read as polylines.
+    checked first (:func:`read_control_curves`), so a degenerate input is
+    reported by control point. Other formats are read as polylines.
     """
-    from core.formats import detect_format, read_curves
-    from core.formats._io import load_source
-    from core.formats.bcc import parse_bcc
-
     spacing = check_spacing(spacing)
-    src = load_source(source)
-    label = name or src.name
-    if detect_format(src.data) != "bcc":
-        curves = read_curves(src.data)
-        check_curves(curves, curves.is_closed(), label)
-        return curves
-    bcc = parse_bcc(src.data, label)
-    control = bcc.curves
-    check_curves(control, control.is_closed(), label)
-    if bcc.curve_type == "PL":
+    control, curve_type = read_control_curves(source, name)
+    if curve_type == "PL":
         return control
     seg = _segments(control, control.is_closed())
     step = float(np.median(seg[seg > 0]))
     samples = int(min(MAX_SAMPLES_PER_SEGMENT, max(1, math.ceil(step / spacing))))
-    return evaluate(control, bcc.curve_type, samples)
+    return evaluate(control, curve_type, samples)

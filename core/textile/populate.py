@@ -37,6 +37,8 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
+import pickle
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 
@@ -301,9 +303,60 @@ def _scales(scale, n: int) -> np.ndarray:
     return arr
 
 
+def _yarn_tables(textile: Textile, curves) -> list[tuple]:
+    """Per curve: the fiber counts, ply, kind, fiber kind and vertex total of its yarn (Algorithm 1)."""
+    out = []
+    for c in curves:
+        plan = textile.yarn_plan(c)
+        out.append((plan.counts, plan.ply, plan.kind, fiber_kinds(plan), plan.n_points))
+    return out
+
+
+def _all_tables(textile: Textile, jobs: int) -> list[tuple]:
+    """:func:`_yarn_tables` of every curve, curve ``c`` in the ``c % jobs``-th of ``jobs``
+    processes forked from this one (they inherit the textile; their tables come back pickled
+    through a pipe). Plain ``fork``: this may run in a daemonic pool process, which
+    :mod:`multiprocessing` refuses to give children."""
+    n = len(textile)
+    if jobs < 2 or n < 2:
+        return _yarn_tables(textile, range(n))
+    jobs = min(jobs, n)
+    children = []
+    for j in range(jobs):
+        read, write = os.pipe()
+        pid = os.fork()
+        if pid == 0:  # the child: plan its curves, send them, exit without cleanup
+            os.close(read)
+            try:
+                try:
+                    answer = (True, _yarn_tables(textile, range(j, n, jobs)))
+                except BaseException as exc:
+                    answer = (False, exc)
+                with os.fdopen(write, "wb") as out:
+                    pickle.dump(answer, out, protocol=pickle.HIGHEST_PROTOCOL)
+            finally:
+                os._exit(0)
+        os.close(write)
+        children.append((pid, read))
+    parts, failure = [], None
+    for pid, read in children:
+        with os.fdopen(read, "rb") as fh:
+            try:
+                ok, value = pickle.load(fh)
+            except EOFError:
+                ok, value = False, RuntimeError(f"a planning process (pid {pid}) died")
+        os.waitpid(pid, 0)
+        parts.append(value)
+        failure = failure or (None if ok else value)
+    if failure is not None:
+        raise failure
+    return [parts[c % jobs][c // jobs] for c in range(n)]
+
+
 def plan_textile(curves: Curves | CentreCurves, params: YarnParams, *, spacing: float = DEFAULT_SPACING,
                  seed: int = 0, closed=None, scale=None, perturb: bool = False,
-                 frame_spacing: float | None = None, max_vertices: int = DEFAULT_MAX_VERTICES) -> TextilePlan:
+                 frame_spacing: float | None = None, max_vertices: int = DEFAULT_MAX_VERTICES,
+                 jobs: int = 1) -> TextilePlan:
     """Plan the fibers of every yarn centre curve: counts first, points later.
 
     Parameters
@@ -327,6 +380,8 @@ def plan_textile(curves: Curves | CentreCurves, params: YarnParams, *, spacing: 
         Largest step of the frame table; default ``min(spacing, R_ply / 2)``.
     max_vertices : int
         Refuse a textile of more vertices than this.
+    jobs : int
+        Processes that plan the yarns (forked from this one; the plan is the same whatever it is).
 
     Raises
     ------
@@ -345,15 +400,8 @@ def plan_textile(curves: Curves | CentreCurves, params: YarnParams, *, spacing: 
             f"populating {n} curves ({centre.total_length:.6g} cm of yarn) at spacing {spacing:g} would "
             f"make up to {bound:.3g} vertices, more than the limit of {max_vertices:.3g}; coarsen the "
             "spacing or populate fewer curves")
-    counts, ply, kind, fiber_kind = [], [], [], []
-    yarn_totals = np.zeros(n, np.int64)
-    for c in range(n):
-        plan = textile.yarn_plan(c)
-        counts.append(plan.counts)
-        ply.append(plan.ply)
-        kind.append(plan.kind)
-        fiber_kind.append(fiber_kinds(plan))
-        yarn_totals[c] = plan.n_points
+    counts, ply, kind, fiber_kind, totals = zip(*_all_tables(textile, jobs))
+    yarn_totals = np.array(totals, np.int64)
     per_yarn = np.array([len(x) for x in counts], np.int64)
     return TextilePlan(
         textile, np.concatenate(counts), np.concatenate(ply), np.concatenate(kind),

@@ -405,3 +405,29 @@ def test_yarn_page_shows_rendering_then_the_preview(worker, page, live):
     assert "Rendering…" in pending.inner_text()
     page.wait_for_selector("figure.preview[data-state=ready] img", timeout=RENDER_TIMEOUT_MS)
     assert image_loaded(page, "figure.preview img") == [512, 256]
+
+
+def test_the_jobs_page_lists_textile_jobs_with_units_and_progress(worker, page, live):
+    wave = [(0.05 * i, 0.2 * np.sin(0.3 * i), 0.0) for i in range(40)]
+    obj = "".join(f"v {x:.6f} {y:.6f} {z:.6f}\n" for x, y, z in wave)
+    obj += "l " + " ".join(map(str, range(1, 41))) + "\n"
+    posted = httpx.post(live.url + "/textiles", headers={"X-API-Key": live.key},
+                        files={"curves": ("wave.obj", obj.encode())},
+                        data={"yarn": "preset-cotton1", "spacing": "0.05", "scale": "0.5"})
+    assert posted.status_code == 202, posted.text
+    job_id = posted.json()["id"]
+    page.goto("/dashboard#/jobs")
+    page.fill("#api-key", live.key)
+    page.click("form.key button[type=submit]")
+    row = f"table.textiles tr[data-id='{job_id}']"
+    page.wait_for_selector(row)
+    assert "wave.obj" in page.inner_text(row)
+    page.wait_for_selector(f"{row}[data-state=succeeded]", timeout=FIT_TIMEOUT_MS)
+    done = httpx.get(f"{live.url}/textiles/{job_id}", headers={"X-API-Key": live.key}).json()
+    listed = httpx.get(f"{live.url}/textiles", headers={"X-API-Key": live.key}).json()
+    assert page.inner_text("table.textiles caption") == f"Textile jobs of this key ({listed['total']})"
+    assert page.inner_text(f"{row} td.units") == f"{done['units']} / {done['units']}"
+    assert f"{done['vertices']:,}" in page.inner_text(row)
+    assert f"{done['total_bytes']:,} B" in page.inner_text(row)
+    assert page.get_attribute(f"{row} progress", "value") == "100"
+    assert page.locator("table.jobs:not(.textiles) caption").inner_text().startswith("Fit jobs of this key")

@@ -132,7 +132,7 @@ def referenced_blobs(engine) -> set[str]:
         for job in s.scalars(select(TextileJob)):
             keys |= {job.upload_blob, job.plan_blob, job.header_blob}
         keys |= set(s.scalars(select(TextileUnit.attempt_blob).where(TextileUnit.attempt_blob.is_not(None))))
-    return keys
+    return keys - {""}
 
 
 def test_two_workers_give_the_bytes_of_the_command_line(api, key, engine, settings, knit, workers, tmp_path):
@@ -142,9 +142,10 @@ def test_two_workers_give_the_bytes_of_the_command_line(api, key, engine, settin
     posted = post(api, key, knit, seed=7, spacing=0.02, format="bcc")
     assert posted.status_code == 202, posted.text
     job = posted.json()
-    assert job["units"] > 4 and job["curves"] == 8 and job["total_bytes"] is not None
+    assert job["state"] == "queued" and job["curves"] == 8 and job["units"] is None
     done = finished(api, key, job["id"])
     assert done["state"] == "succeeded", done["reason"]
+    assert done["units"] > 4 and done["total_bytes"] is not None
     took = datetime.fromisoformat(done["finished_at"]) - datetime.fromisoformat(done["created_at"])
     print(f"\n{done['vertices']} vertices in {done['units']} units: {took.total_seconds():.1f} s")
     assert done["units_done"] == done["units"] and done["vertices_done"] == done["vertices"]
@@ -231,6 +232,82 @@ def test_a_worker_killed_mid_job_loses_no_unit_and_duplicates_none(api, key, eng
     assert got.content == cli_textile(knit, tmp_path / "ref.txt", "txt", seed=11, spacing=0.02)
 
 
+@pytest.fixture(scope="module")
+def glove_part(tmp_path_factory) -> Path:
+    """The first 6 curves of glove.bcc (C0): a plan of about a second, 12 M vertices at spacing 0.2."""
+    from core.formats import write_curves
+    from core.formats.bcc import parse_bcc
+
+    bcc = parse_bcc((Path(__file__).parents[1] / "data" / "glove.bcc").read_bytes())
+    path = tmp_path_factory.mktemp("glove") / "glove6.bcc"
+    write_curves(path, bcc.curves.select(list(range(6))), "bcc", curve_type=bcc.curve_type)
+    return path
+
+
+def _planning(engine, job_id: str) -> TextileJob | None:
+    with Session(engine, expire_on_commit=False) as s:
+        job = s.get(TextileJob, job_id)
+        return job if job.state == "planning" and job.plan_owner else None
+
+
+def test_a_worker_killed_while_planning_is_replaced_and_the_job_completes(api, key, engine, settings,
+                                                                           glove_part, workers, tmp_path):
+    for attempt in range(4):
+        planner = workers(f"p{attempt}")
+        planner.wait_ready()
+        posted = post(api, key, glove_part, seed=3, spacing=0.2, format="bcc")
+        assert posted.status_code == 202, posted.text
+        assert posted.json()["state"] == "queued" and posted.json()["vertices"] is None
+        job_id = posted.json()["id"]
+        held = wait_for(lambda job_id=job_id: _planning(engine, job_id), JOB_TIMEOUT_S, "the job in planning",
+                        step=0.01)
+        planner.kill()
+        with Session(engine) as s:
+            row = s.get(TextileJob, job_id)
+            if row.state == "planning" and row.plan_owner == held.plan_owner:
+                break  # killed while it planned (else the plan was done first: try again)
+        api.delete(f"/textiles/{job_id}", headers={"X-API-Key": key})
+    else:
+        pytest.fail("the worker always finished planning before it was killed")
+    workers("after").wait_ready()
+    done = finished(api, key, job_id)
+    assert done["state"] == "succeeded", done["reason"]
+    with Session(engine) as s:
+        assert s.get(TextileJob, job_id).plan_attempts == 2  # the killed worker's plan was redone
+    assert stored_blobs(settings) == referenced_blobs(engine)  # the killed attempt left nothing
+    got = api.get(f"/textiles/{job_id}/geometry", headers={"X-API-Key": key})
+    want = cli_textile(glove_part, tmp_path / "ref.bcc", "bcc", seed=3, spacing=0.2)
+    assert len(got.content) == len(want) == done["total_bytes"]
+    assert got.content == want
+    assert api.delete(f"/textiles/{job_id}", headers={"X-API-Key": key}).status_code == 204
+
+
+def test_the_job_list_is_the_callers_newest_first_in_pages(api, key, knit, settings):
+    from api.keys import new_secret
+    from store.db import session_scope
+    from store.models import ApiKey
+
+    ids = [post(api, key, knit, seed=i).json()["id"] for i in range(3)]
+    secret, prefix, digest = new_secret()
+    eng = make_engine(settings.database_url)
+    with session_scope(eng) as s:
+        s.add(ApiKey(name="someone-else", key_hash=digest, prefix=prefix))
+    eng.dispose()
+    other = post(api, secret, knit).json()["id"]
+    page = api.get("/textiles", headers={"X-API-Key": key}, params={"limit": 2}).json()
+    assert [j["id"] for j in page["items"]] == ids[::-1][:2] and page["limit"] == 2
+    rest = api.get("/textiles", headers={"X-API-Key": key}, params={"limit": 2, "offset": 2}).json()
+    assert rest["total"] == page["total"] >= 3 and ids[0] in [j["id"] for j in rest["items"]]
+    everything = api.get("/textiles", headers={"X-API-Key": key}, params={"limit": 200}).json()["items"]
+    assert other not in [j["id"] for j in everything]
+    queued = api.get("/textiles", headers={"X-API-Key": key}, params={"state": "queued", "limit": 200}).json()
+    assert set(ids) <= {j["id"] for j in queued["items"]}
+    assert all(j["state"] == "queued" for j in queued["items"])
+    assert api.get("/textiles", headers={"X-API-Key": key}, params={"state": "lost"}).status_code == 422
+    for job_id, k in [*((i, key) for i in ids), (other, secret)]:
+        assert api.delete(f"/textiles/{job_id}", headers={"X-API-Key": k}).status_code == 204
+
+
 def _obj(points, closed_last=False) -> bytes:
     lines = [f"v {x} {y} {z}" for x, y, z in points]
     return ("\n".join(lines) + "\nl " + " ".join(str(i + 1) for i in range(len(points))) + "\n").encode()
@@ -276,10 +353,22 @@ def test_bad_options_and_limits_are_refused(api, key, settings, knit, tmp_path):
     with TestClient(create_app(tight)) as small:
         r = post(small, key, knit)
         assert r.status_code == 413 and "8 yarn curves are more than the limit of 4" in r.text
-        few = tmp_path / "two.bcc"
-        few.write_bytes(chain_knit(2))
-        r = post(small, key, few)
-        assert r.status_code == 413 and "more than the limit of 10000" in r.json()["error"]["message"]
+    # the vertex limit needs the curves' lengths (splines evaluated): the planner checks it
+    few = tmp_path / "two.bcc"
+    few.write_bytes(chain_knit(2))
+    r = post(api, key, few)
+    assert r.status_code == 202, r.text
+    planner = WorkerProcess(service_env(settings, MAX_TEXTILE_VERTICES=10_000), tmp_path / "tight.log",
+                            "tight")
+    try:
+        done = finished(api, key, r.json()["id"])
+    finally:
+        planner.stop()
+    assert done["state"] == "failed" and done["units"] is None, done
+    assert done["reason"].startswith("planning: the textile would have up to ")
+    assert "more than the limit of 10000" in done["reason"]
+    assert api.get(f"/textiles/{done['id']}/geometry", headers={"X-API-Key": key}).status_code == 409
+    assert api.delete(f"/textiles/{done['id']}", headers={"X-API-Key": key}).status_code == 204
 
 
 def test_a_curve_to_yarn_map_makes_runs_with_their_own_seed_and_scale(api, key, knit):

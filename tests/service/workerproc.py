@@ -39,7 +39,10 @@ def service_env(settings, **extra) -> dict[str, str]:
     env.update(YARNFIT_HOME=str(settings.home), DATABASE_URL=settings.database_url,
                BROKER_URL=settings.broker_url, BLOB_DIR=str(settings.blob_dir),
                LEASE_SECONDS=str(settings.lease_seconds), SWEEP_INTERVAL_S=str(settings.sweep_interval_s),
-               JOB_TIME_LIMIT_S=str(settings.job_time_limit_s), PYTHONUNBUFFERED="1")
+               JOB_TIME_LIMIT_S=str(settings.job_time_limit_s),
+               TEXTILE_UNIT_VERTICES=str(settings.textile_unit_vertices),
+               MAX_TEXTILE_VERTICES=str(settings.max_textile_vertices),
+               MAX_TEXTILE_BYTES=str(settings.max_textile_bytes), PYTHONUNBUFFERED="1")
     env.update({k: str(v) for k, v in extra.items()})
     return env
 

@@ -223,7 +223,8 @@ class YARNFIT_OT_populate(bpy.types.Operator):
 
 def _show(settings, status: TextileStatus) -> None:
     eta = f", {status.eta_s:.0f} s left" if status.eta_s is not None else ""
-    settings.status = f"{status.state}: {status.units_done}/{status.units} units{eta}"
+    units = f"{status.units_done}/{status.units} units" if status.units is not None else "being planned"
+    settings.status = f"{status.state}: {units}{eta}"
 
 
 class YARNFIT_PT_panel(bpy.types.Panel):

@@ -58,9 +58,9 @@ class TextileStatus:
     state: str
     format: str
     curves: int
-    fibers: int
-    vertices: int
-    units: int
+    fibers: int | None  # None until a worker has planned the job
+    vertices: int | None
+    units: int | None
     units_done: int
     vertices_done: int
     bytes: int

@@ -1,0 +1,344 @@
+"""Planning a textile job on a worker: every fiber counted, the file's header, the work units.
+
+``POST /textiles`` checks the upload and writes a ``queued`` job without a
+plan; its id goes to the textile queue as a planning task. A worker then
+(:func:`run_plan`):
+
+1. takes the job with a lease in one conditional ``UPDATE`` (``queued``, or
+   ``planning`` under an expired lease, fewer than :data:`MAX_PLAN_ATTEMPTS`
+   tries); the claim names the plan and header blobs this attempt writes and
+   removes those a killed attempt left;
+2. reads the curves (BCC splines evaluated), applies the vertex and byte
+   limits (:func:`check_limits`: the generator's bound before planning, the
+   exact size of BCC and PLY after), plans every fiber
+   (:func:`worker.textile_tasks.plan_job`) and writes the plan and the header,
+   renewing its lease meanwhile;
+3. in one transaction guarded by its lease, records the plan on the job, adds
+   the unit rows and moves the job to ``running``; then sends the units.
+
+A textile over a limit, or curves the generator refuses, fail the job with
+the reason. :func:`sweep_plans` (every worker, every ``sweep_interval_s``)
+puts back a job whose planner died (lease expired) and re-sends one whose
+message the broker lost, as :func:`worker.textile_tasks.sweep` does for units.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from datetime import datetime, timedelta
+
+from celery.signals import worker_ready, worker_shutdown
+from sqlalchemy import Engine, and_, func, or_, select, update
+from sqlalchemy.orm import Session
+
+from core.errors import YarnfitError
+from core.generate import vertex_bound
+from core.textile import load_centre_curves
+from core.textile.parallel import default_jobs
+from core.textile.populate import Textile
+from store.blobs import BlobStore
+from store.db import get_engine
+from store.models import TextileJob, TextileUnit, utcnow
+from store.settings import Settings, get_settings
+from worker.app import app
+from worker.broker import TEXTILE_PLAN_TASK, TEXTILE_QUEUE
+from worker.dispatch import Sweeper, queue_size
+from worker.ledger import new_lease_owner
+from worker.textile_tasks import JobPlan, enqueue_unit, header_bytes, keep_inputs, plan_job, run_textiles
+
+__all__ = ["run_plan", "claim_plan", "check_limits", "enqueue_plan", "sweep_plans", "textile_plan_task",
+           "MAX_PLAN_ATTEMPTS", "BYTES_PER_VERTEX"]
+
+log = logging.getLogger(__name__)
+
+#: A job is planned at most this often (each worker crash or internal error costs one).
+MAX_PLAN_ATTEMPTS = 4
+
+#: Most bytes a vertex takes in each format (with its share of curve headers), for refusing
+#: an output over the byte limit before planning; the text formats print at most 16 characters
+#: a coordinate (``%.9g``).
+BYTES_PER_VERTEX = {"bcc": 16, "ply": 20, "txt": 52, "obj": 72, "mitsuba": 70}
+
+_STALE_QUEUED_S = 600.0
+
+
+class LimitExceeded(YarnfitError):
+    """The textile is over one of the service's limits."""
+
+
+def check_limits(textiles: list[Textile], fmt: str, settings: Settings) -> None:
+    """Refuse a textile whose generator bound on the vertices (and the bytes of ``fmt`` at that
+    bound) exceeds the settings' limits, before anything is planned.
+
+    Raises
+    ------
+    LimitExceeded
+        Naming the count and the limit.
+    """
+    bound = sum(vertex_bound(t.params, t.sample(c)) for t in textiles for c in range(len(t)))
+    if bound > settings.max_textile_vertices:
+        raise LimitExceeded(f"the textile would have up to {bound} fiber vertices, more than the limit of "
+                            f"{settings.max_textile_vertices}; coarsen the spacing or send fewer curves")
+    if bound * BYTES_PER_VERTEX[fmt] > settings.max_textile_bytes:
+        raise LimitExceeded(f"the {fmt} file of up to {bound} vertices could exceed the limit of "
+                            f"{settings.max_textile_bytes} bytes; coarsen the spacing, send fewer curves "
+                            "or choose bcc")
+
+
+def _takeable(now: datetime):
+    return or_(TextileJob.state == "queued",
+               and_(TextileJob.state == "planning", TextileJob.plan_expires_at < now))
+
+
+def claim_plan(engine: Engine, blobs: BlobStore, job_id: str, owner: str,
+               lease_seconds: float) -> tuple[str, str] | None:
+    """Take job ``job_id`` to plan it; returns the keys of the plan and header blobs this attempt
+    writes, or None when the job is planned, held by a live planner, out of attempts, or gone.
+    The blobs a previous attempt was writing (its worker died) are removed."""
+    now = utcnow()
+    keys = BlobStore.new_key(), BlobStore.new_key()
+    with Session(engine) as session:
+        previous = session.execute(select(TextileJob.plan_blob, TextileJob.header_blob)
+                                   .where(TextileJob.id == job_id)).first()
+        if previous is None:
+            return None
+        taken = session.execute(
+            update(TextileJob)
+            .where(TextileJob.id == job_id, TextileJob.plan_attempts < MAX_PLAN_ATTEMPTS, _takeable(now),
+                   TextileJob.plan_blob == previous[0])
+            .values(state="planning", plan_owner=owner, plan_attempts=TextileJob.plan_attempts + 1,
+                    plan_expires_at=now + timedelta(seconds=lease_seconds), plan_blob=keys[0],
+                    header_blob=keys[1], started_at=func.coalesce(TextileJob.started_at, now))
+            .execution_options(synchronize_session=False)
+        ).rowcount
+        if taken != 1:
+            session.rollback()
+            return None
+        session.commit()
+    for key in previous:
+        if key:
+            blobs.delete(key)
+    return keys
+
+
+class _Renewal:
+    """Renews a planning lease every third of it in a daemon thread, while planning runs."""
+
+    def __init__(self, engine: Engine, job_id: str, owner: str, lease_seconds: float):
+        self.engine, self.job_id, self.owner, self.lease = engine, job_id, owner, lease_seconds
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="plan-lease", daemon=True)
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.lease / 3):
+            try:
+                with Session(self.engine) as session:
+                    session.execute(
+                        update(TextileJob)
+                        .where(TextileJob.id == self.job_id, TextileJob.state == "planning",
+                               TextileJob.plan_owner == self.owner)
+                        .values(plan_expires_at=utcnow() + timedelta(seconds=self.lease))
+                        .execution_options(synchronize_session=False))
+                    session.commit()
+            except Exception as exc:  # the database is away: the next tick tries again
+                log.warning("textile job %s: could not renew the planning lease: %s", self.job_id, exc)
+
+    def __enter__(self) -> _Renewal:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *_exc) -> None:
+        self._stop.set()
+        self._thread.join()
+
+
+def _record_plan(engine: Engine, job_id: str, owner: str, plan: JobPlan, header_size: int,
+                 total: int | None) -> bool:
+    """Record ``owner``'s plan on the job and add its units, in one transaction; False (nothing
+    written) when ``owner`` lost the lease."""
+    now = utcnow()
+    with Session(engine) as session:
+        moved = session.execute(
+            update(TextileJob)
+            .where(TextileJob.id == job_id, TextileJob.state == "planning", TextileJob.plan_owner == owner)
+            .values(state="running", plan_owner=None, plan_expires_at=None, header_size=header_size,
+                    n_fibers=len(plan.counts), n_vertices=plan.n_vertices, n_units=len(plan.units),
+                    total_bytes=total)
+            .execution_options(synchronize_session=False)
+        ).rowcount
+        if moved != 1:
+            session.rollback()
+            return False
+        session.add_all([TextileUnit(job_id=job_id, index=i, run=u.run, spec=u.spec, start=u.start,
+                                     stop=u.stop, updated_at=now) for i, u in enumerate(plan.units)])
+        session.commit()
+    return True
+
+
+def _fail_plan(engine: Engine, job_id: str, owner: str | None, reason: str) -> None:
+    """Fail the job with ``reason`` (while ``owner`` plans it; any owner when None)."""
+    held = [TextileJob.plan_owner == owner] if owner is not None else []
+    with Session(engine) as session:
+        session.execute(
+            update(TextileJob)
+            .where(TextileJob.id == job_id, TextileJob.state.in_(("queued", "planning")), *held)
+            .values(state="failed", reason=reason[:2000], finished_at=utcnow(), plan_owner=None,
+                    plan_expires_at=None)
+            .execution_options(synchronize_session=False))
+        session.commit()
+
+
+def run_plan(job_id: str, settings: Settings | None = None, celery=None) -> str:
+    """Plan job ``job_id`` and send its units; returns ``planned``, ``failed``, ``retry`` or
+    ``skipped`` (planned already, held by another worker, or gone)."""
+    settings = settings or get_settings()
+    engine = get_engine(settings.database_url)
+    blobs = BlobStore(settings.blob_dir)
+    owner = new_lease_owner()
+    keys = claim_plan(engine, blobs, job_id, owner, settings.lease_seconds)
+    if keys is None:
+        return "skipped"
+    try:
+        with Session(engine, expire_on_commit=False) as session:
+            job = session.get(TextileJob, job_id)
+            if job is None:
+                return "skipped"
+            session.expunge_all()
+        with _Renewal(engine, job_id, owner, settings.lease_seconds):
+            curves = load_centre_curves(blobs.path(job.upload_blob), job.options["spacing"],
+                                        name=job.upload_name)
+            textiles = run_textiles(curves, job.options)
+            check_limits(textiles, job.format, settings)
+            plan = plan_job(textiles, settings.textile_unit_vertices, settings.max_textile_vertices,
+                            settings.textile_plan_jobs or default_jobs())
+            header, total = header_bytes(job.format, plan.arrays)
+            if total is not None and total > settings.max_textile_bytes:
+                raise LimitExceeded(f"the {job.format} file would be {total} bytes, more than the limit "
+                                    f"of {settings.max_textile_bytes}")
+            blobs.put([plan.arrays_npz()], key=keys[0])
+            blobs.put([header], key=keys[1])
+    except YarnfitError as exc:
+        _fail_plan(engine, job_id, owner, f"planning: {exc}")
+        log.info("textile job %s failed in planning: %s", job_id, exc)
+        return "failed"
+    except Exception as exc:
+        log.exception("planning textile job %s failed", job_id)
+        return _retry_or_fail(engine, job_id, owner, exc)
+    if not _record_plan(engine, job_id, owner, plan, len(header), total):
+        _drop_unnamed(engine, blobs, job_id, keys)
+        return "skipped"
+    keep_inputs(job_id, textiles, plan.arrays)
+    for i in range(len(plan.units)):
+        enqueue_unit(job_id, i, celery)
+    return "planned"
+
+
+def _drop_unnamed(engine: Engine, blobs: BlobStore, job_id: str, keys: tuple[str, str]) -> None:
+    """After a lost lease: remove this attempt's blobs unless the job still names them (then the
+    next claim removes them); the job may be gone, or planned by another worker."""
+    with Session(engine) as session:
+        named = session.scalar(select(TextileJob.plan_blob).where(TextileJob.id == job_id))
+    if named != keys[0]:
+        for key in keys:
+            blobs.delete(key)
+
+
+def _retry_or_fail(engine: Engine, job_id: str, owner: str, exc: Exception) -> str:
+    with Session(engine) as session:
+        attempts = session.scalar(select(TextileJob.plan_attempts).where(TextileJob.id == job_id)) or 0
+    if attempts >= MAX_PLAN_ATTEMPTS:
+        _fail_plan(engine, job_id, owner, f"planning: internal error: {type(exc).__name__}: {exc}")
+        return "failed"
+    if _requeue(engine, job_id, utcnow(), TextileJob.state == "planning", TextileJob.plan_owner == owner):
+        enqueue_plan(job_id, countdown=2.0)
+    return "retry"
+
+
+def enqueue_plan(job_id: str, celery=None, countdown: float | None = None) -> bool:
+    """Send job ``job_id``'s planning to the textile queue; False (logged) when the broker is
+    unreachable (the job stays queued and a worker's sweep sends it again)."""
+    try:
+        (celery or app).send_task(TEXTILE_PLAN_TASK, args=[job_id], queue=TEXTILE_QUEUE, countdown=countdown,
+                                  retry=True, retry_policy={"max_retries": 2, "interval_start": 0.2,
+                                                            "interval_step": 0.5, "interval_max": 1.0})
+    except Exception as exc:  # any broker failure: the sweep recovers the job
+        log.warning("could not enqueue the planning of textile job %s: %s", job_id, exc)
+        return False
+    return True
+
+
+def _requeue(engine: Engine, job_id: str, now: datetime, *conditions) -> bool:
+    """Put job ``job_id`` back to ``queued`` (sent at ``now``) if ``conditions`` hold; True when it did."""
+    with Session(engine) as session:
+        moved = session.execute(
+            update(TextileJob).where(TextileJob.id == job_id, *conditions)
+            .values(state="queued", plan_owner=None, plan_expires_at=None, updated_at=now)
+            .execution_options(synchronize_session=False)
+        ).rowcount
+        session.commit()
+    return moved == 1
+
+
+def sweep_plans(engine: Engine, celery=None, grace_s: float = 15.0, now: datetime | None = None) -> list[str]:
+    """Put back jobs whose planner died and re-send jobs whose planning message was lost; returns them.
+
+    * ``planning`` with an expired lease: back to ``queued`` and sent again (the job fails
+      once it has used :data:`MAX_PLAN_ATTEMPTS`);
+    * ``queued`` and last sent more than ``grace_s`` ago while the textile queue is empty,
+      or more than 10 minutes ago whatever it holds: sent again.
+    """
+    now = now or utcnow()
+    with Session(engine) as session:
+        expired = session.execute(
+            select(TextileJob.id, TextileJob.plan_attempts)
+            .where(TextileJob.state == "planning", TextileJob.plan_expires_at < now)).all()
+        waiting = session.execute(
+            select(TextileJob.id, TextileJob.updated_at)
+            .where(TextileJob.state == "queued",
+                   TextileJob.updated_at < now - timedelta(seconds=grace_s))).all()
+    sent = []
+    for job_id, attempts in expired:
+        if attempts >= MAX_PLAN_ATTEMPTS:
+            _fail_plan(engine, job_id, None, f"gave up planning after {attempts} attempts: the workers "
+                                             "planning it stopped")
+            continue
+        if _requeue(engine, job_id, now, TextileJob.state == "planning", TextileJob.plan_expires_at < now):
+            log.warning("textile job %s: planning lease expired (worker lost), queued again", job_id)
+            sent.append(job_id)
+    if waiting:
+        empty = queue_size(celery or app, queue=TEXTILE_QUEUE) == 0
+        stale = now - timedelta(seconds=_STALE_QUEUED_S)
+        for job_id, updated_at in waiting:
+            if (empty or updated_at < stale) and _requeue(engine, job_id, now, TextileJob.state == "queued",
+                                                          TextileJob.updated_at == updated_at):
+                log.warning("textile job %s: queued but not on the queue, sent again", job_id)
+                sent.append(job_id)
+    for job_id in sent:
+        enqueue_plan(job_id, celery)
+    return sent
+
+
+@app.task(name=TEXTILE_PLAN_TASK)
+def textile_plan_task(job_id: str) -> str:
+    """Plan one textile job and send its units (see :func:`run_plan`)."""
+    return run_plan(job_id)
+
+
+_sweeper: Sweeper | None = None
+
+
+@worker_ready.connect
+def _start_sweeper(**_kwargs) -> None:
+    """Every worker sweeps the jobs waiting for their plan (see :func:`sweep_plans`)."""
+    global _sweeper
+    settings = get_settings()
+    _sweeper = Sweeper(get_engine(settings.database_url), app, settings.sweep_interval_s,
+                       sweep_fn=sweep_plans)
+    _sweeper.start()
+
+
+@worker_shutdown.connect
+def _stop_sweeper(**_kwargs) -> None:
+    if _sweeper is not None:
+        _sweeper.stop()
