@@ -161,3 +161,12 @@ def test_per_curve_scale_scales_only_the_cross_section(cotton1):
     second = out.points[out.n_points - ref.n_points:] - [10.0, 0, 0]
     assert np.abs(second[:, :2] - 2 * ref.points[:, :2]).max() < 1e-12
     assert np.abs(second[:, 2] - ref.points[:, 2]).max() < 1e-12
+
+
+@pytest.mark.parametrize("jobs", [2, 3, 8])
+def test_planning_in_forked_processes_gives_the_same_plan(cotton1, glove_few, jobs):
+    one = plan_textile(glove_few, cotton1, spacing=0.05, seed=2, scale=0.5)
+    many = plan_textile(glove_few, cotton1, spacing=0.05, seed=2, scale=0.5, jobs=jobs)
+    for name in ("counts", "ply", "kind", "fiber_kind", "yarn", "yarn_offsets", "fiber_offsets"):
+        assert np.array_equal(getattr(one, name), getattr(many, name)), name
+    assert len(np.unique(one.yarn)) == 3
