@@ -34,9 +34,11 @@ from dataclasses import dataclass
 from functools import cache
 
 import numpy as np
+from scipy import sparse
 from scipy.optimize import minimize
 
 from core.errors import FitError
+from core.fit import kernels
 
 __all__ = ["DensityFit", "fit_density", "radial_pdf", "radial_cdf", "kolmogorov_distance"]
 
@@ -64,10 +66,26 @@ def radial_pdf(R: np.ndarray, eps: float, beta: float) -> np.ndarray:
 
 
 def radial_cdf(R: np.ndarray, eps: float, beta: float) -> np.ndarray:
-    grid = np.linspace(0.0, 1.0, 2001)
-    pdf = radial_pdf(grid, eps, beta)
-    cdf = np.concatenate([[0.0], np.cumsum(0.5 * (pdf[1:] + pdf[:-1]) * np.diff(grid))])
-    return np.interp(R, grid, cdf / cdf[-1])
+    """The CDF of Eq. 9 at ``R``: the trapezoid rule's integral of :func:`radial_pdf` on 2001 points."""
+    return _cdf_rows(np.asarray(R, dtype=np.float64), np.array([eps]), np.array([beta]))[0]
+
+
+_CDF_GRID = np.linspace(0.0, 1.0, 2001)
+
+
+def _cdf_rows(R: np.ndarray, eps: np.ndarray, beta: np.ndarray) -> np.ndarray:
+    """:func:`radial_cdf` of every pair ``(eps[i], beta[i])`` at ``R``: one row per pair."""
+    grid = _CDF_GRID
+    q = (2.0 * _R * _W) @ _p(_R[:, None], eps, beta)
+    pdf = 2.0 * grid[:, None] * _p(grid[:, None], eps, beta) / q
+    steps = 0.5 * (pdf[1:] + pdf[:-1]) * np.diff(grid)[:, None]
+    cdf = np.concatenate([np.zeros((1, len(eps))), np.cumsum(steps, axis=0)])
+    cdf /= cdf[-1]
+    # linear interpolation in the grid, as np.interp does (clamped at both ends)
+    x = np.clip(np.ravel(R), grid[0], grid[-1])
+    i = np.clip(np.searchsorted(grid, x, side="right") - 1, 0, len(grid) - 2)
+    t = ((x - grid[i]) / (grid[i + 1] - grid[i]))[:, None]
+    return ((1.0 - t) * cdf[i] + t * cdf[i + 1]).T.reshape((len(eps),) + np.shape(R))
 
 
 def kolmogorov_distance(a: tuple[float, float], b: tuple[float, float]) -> float:
@@ -153,19 +171,23 @@ _LOG_X = np.arange(np.log(0.005), np.log(1.5), 0.0025)
 @cache
 def _pair_cdfs() -> np.ndarray:
     """Every grid pair's CDF on ``_CDF_R``."""
-    return np.array([radial_cdf(_CDF_R, e, b) for e, b in _PAIRS])
+    return _cdf_rows(_CDF_R, _PAIRS[:, 0], _PAIRS[:, 1])
 
 
 @cache
 def _pair_densities(noise: float) -> np.ndarray:
     """Every grid pair's observed density (Eq. 9 with the radius error ``noise``) on ``_LOG_X``.
 
-    ``(len(_LOG_X), pairs)``, float32: the grid's likelihoods interpolate it
-    instead of convolving anew at every scale (the table costs one product).
+    ``(pairs, len(_LOG_X))``, float32: the grid's likelihoods interpolate it
+    instead of convolving anew at every scale (the table costs one product,
+    with the error's kernel cut where it falls below e^-50 of its peak, ten
+    standard deviations out).
     """
     R, w = _error_nodes(noise)
     weights = (w * 2.0 * R)[:, None] * _pair_p(R) / _pair_q()
-    return (_noise_kernel(np.exp(_LOG_X), noise) @ weights).astype(np.float32)
+    kernel = _noise_kernel(np.exp(_LOG_X), noise)
+    kernel[kernel * (np.sqrt(2.0 * np.pi) * noise * R) < np.exp(-50.0)] = 0.0
+    return np.ascontiguousarray((sparse.csr_array(kernel) @ weights).T, dtype=np.float32)
 
 
 def _pair_p(R: np.ndarray) -> np.ndarray:
@@ -176,23 +198,28 @@ def _pair_p(R: np.ndarray) -> np.ndarray:
 @cache
 def _pair_q() -> np.ndarray:
     """Eq. 10 of every grid pair."""
-    return np.array([_q(e, b) for e, b in _PAIRS])
+    return (2.0 * _R * _W) @ _pair_p(_R)
 
 
 def _grid_log_likelihood(R: np.ndarray, W: np.ndarray, scales: np.ndarray, noise: float,
                          outliers: float, top: float) -> np.ndarray:
-    """Log-likelihood of every (scale, grid pair): shape ``(len(scales), len(_PAIRS))``."""
+    """Log-likelihood of every (scale, grid pair): shape ``(len(scales), len(_PAIRS))``.
+
+    With a radius error the pairs' densities at ``R / scale`` are
+    interpolated in :func:`_pair_densities` (:func:`core.fit.kernels.grid_log_likelihood`,
+    pair by pair on every core).
+    """
+    scales = np.asarray(scales, dtype=np.float64)
+    if noise > 0:
+        x = R[None, :] / scales[:, None]
+        t = np.clip((np.log(x) - _LOG_X[0]) / (_LOG_X[1] - _LOG_X[0]), 0.0, len(_LOG_X) - 1.001)
+        i = t.astype(np.int64)
+        return kernels.grid_log_likelihood(_pair_densities(noise), i, t - i, np.asarray(W, np.float64),
+                                           scales, outliers, top)
     out = np.empty((len(scales), len(_PAIRS)))
-    table = _pair_densities(noise) if noise > 0 else None
     for a, lam in enumerate(scales):
         x = R / lam
-        if table is not None:
-            t = np.clip((np.log(x) - _LOG_X[0]) / (_LOG_X[1] - _LOG_X[0]), 0.0, len(_LOG_X) - 1.001)
-            i = t.astype(np.int64)
-            f = (t - i)[:, None]
-            val = (1.0 - f) * table[i] + f * table[i + 1]
-        else:
-            val = np.where(x[:, None] <= 1.0, 2.0 * x[:, None] * _pair_p(x) / _pair_q(), 0.0)
+        val = np.where(x[:, None] <= 1.0, 2.0 * x[:, None] * _pair_p(x) / _pair_q(), 0.0)
         out[a] = _mixture_log_likelihood(val, W, lam, outliers, top)
     return out
 

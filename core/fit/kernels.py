@@ -41,7 +41,8 @@ def humps_nnls(A, a, B, C, b, first, count, min_gain, separable, iterations):
     with _LAUNCH:
         return _humps_nnls(A, a, B, C, b, first, count, float(min_gain), float(separable), int(iterations))
 
-__all__ = ["grid_errors", "humps_nnls", "hump_sums", "orbit_sums", "orbit_residual", "turned_means"]
+__all__ = ["grid_errors", "humps_nnls", "hump_sums", "orbit_sums", "orbit_residual", "turned_means",
+           "grid_log_likelihood"]
 
 
 @njit(cache=True, parallel=True)
@@ -273,32 +274,69 @@ def _orbit_sums(offsets, z, w, turn, vertex, k, q):  # pragma: no cover - compil
     With ``g = (e^{i(k+q)z}, e^{i(k-q)z})`` the orbit columns and ``d = (1, z,
     e^{ikz} turn)`` the global ones, each fiber's vertex-weighted sums (weights
     ``vertex``): column 0 ``conj(g0) g1``, 1-6 ``conj(g_a) d_b`` (a-major), 7-8
-    ``conj(g_a) w``, 9-17 ``conj(d_a) d_b``, 18-20 ``conj(d_a) w``.
+    ``conj(g_a) w``, 9-17 ``conj(d_a) d_b``, 18-20 ``conj(d_a) w``, 21 ``|w|^2``.
+    Every product is formed from ``e^{ikz}`` and ``e^{iqz}``, two sines and
+    cosines per vertex.
     """
     n = len(offsets) - 1
-    out = np.zeros((n, 21), np.complex128)
+    out = np.zeros((n, 22), np.complex128)
     for f in prange(n):
-        acc = np.zeros(21, np.complex128)
+        s_gg = s_g0 = s_g0z = s_g0d = s_g1 = s_g1z = s_g1d = s_g0w = s_g1w = 0j
+        s_d = s_zd = s_dw = s_w = s_zw = 0j
+        s_m = s_z = s_zz = s_tt = s_ww = 0.0
         for v in range(offsets[f], offsets[f + 1]):
             zv = z[v]
             m = vertex[v]
-            e0 = _cis((k + q) * zv)
-            e1 = _cis((k - q) * zv)
-            d = (1.0 + 0j, zv + 0j, _cis(k * zv) * turn[v])
-            c0 = np.conj(e0) * m
-            c1 = np.conj(e1) * m
-            acc[0] += c0 * e1
-            for b in range(3):
-                acc[1 + b] += c0 * d[b]
-                acc[4 + b] += c1 * d[b]
-            acc[7] += c0 * w[v]
-            acc[8] += c1 * w[v]
-            for a in range(3):
-                ca = np.conj(d[a]) * m
-                for b in range(3):
-                    acc[9 + 3 * a + b] += ca * d[b]
-                acc[18 + a] += ca * w[v]
-        out[f] = acc
+            ek = _cis(k * zv)
+            eq = _cis(q * zv)
+            t = turn[v]
+            wv = w[v]
+            c0 = np.conj(ek * eq) * m  # conj(g0)
+            c1 = np.conj(ek) * eq * m  # conj(g1)
+            d2 = ek * t
+            s_gg += np.conj(eq * eq) * m
+            s_g0 += c0
+            s_g0z += c0 * zv
+            s_g0d += c0 * d2
+            s_g1 += c1
+            s_g1z += c1 * zv
+            s_g1d += c1 * d2
+            s_g0w += c0 * wv
+            s_g1w += c1 * wv
+            md2 = m * d2
+            s_d += md2
+            s_zd += md2 * zv
+            s_dw += np.conj(md2) * wv
+            s_w += m * wv
+            s_zw += (m * zv) * wv
+            s_m += m
+            s_z += m * zv
+            s_zz += m * zv * zv
+            s_tt += m * (t.real * t.real + t.imag * t.imag)
+            s_ww += m * (wv.real * wv.real + wv.imag * wv.imag)
+        o = out[f]
+        o[0] = s_gg
+        o[1] = s_g0
+        o[2] = s_g0z
+        o[3] = s_g0d
+        o[4] = s_g1
+        o[5] = s_g1z
+        o[6] = s_g1d
+        o[7] = s_g0w
+        o[8] = s_g1w
+        o[9] = s_m
+        o[10] = s_z
+        o[11] = s_d
+        o[12] = s_z
+        o[13] = s_zz
+        o[14] = s_zd
+        o[15] = np.conj(s_d)
+        o[16] = np.conj(s_zd)
+        o[17] = s_tt
+        o[18] = s_w
+        o[19] = s_zw
+        o[20] = s_dw
+        o[21] = s_ww
     return out
 
 
@@ -324,20 +362,56 @@ def _orbit_residual(offsets, z, w, turn, vertex, k, q, x, beta):  # pragma: no c
     return res, per
 
 
-def turned_means(offsets, points, k):
-    """Every curve's mean of ``(x + i y) e^{-i k z}`` (:func:`_turned_means`)."""
+def turned_means(offsets, points, ks):
+    """Every curve's mean of ``(x + i y) e^{-i k z}`` at each of ``ks`` (:func:`_turned_means`)."""
     with _LAUNCH:
-        return _turned_means(offsets, points, float(k))
+        return _turned_means(offsets, points, ks)
 
 
 @njit(cache=True, parallel=True)
-def _turned_means(offsets, points, k):  # pragma: no cover - compiled
-    """Every curve's mean position in the frame turning with wavenumber ``k`` (complex x + i y)."""
+def _turned_means(offsets, points, ks):  # pragma: no cover - compiled
+    """Every curve's mean position in the frame turning with each wavenumber of ``ks`` (complex
+    x + i y): shape ``(len(ks), curves)``."""
     n = len(offsets) - 1
-    out = np.zeros(n, np.complex128)
+    out = np.zeros((len(ks), n), np.complex128)
     for f in prange(n):
-        acc = 0j
-        for v in range(offsets[f], offsets[f + 1]):
-            acc += complex(points[v, 0], points[v, 1]) * _cis(-k * points[v, 2])
-        out[f] = acc / max(offsets[f + 1] - offsets[f], 1)
+        count = max(offsets[f + 1] - offsets[f], 1)
+        for j in range(len(ks)):
+            k = ks[j]
+            acc = 0j
+            for v in range(offsets[f], offsets[f + 1]):
+                acc += complex(points[v, 0], points[v, 1]) * _cis(-k * points[v, 2])
+            out[j, f] = acc / count
+    return out
+
+def grid_log_likelihood(table, index, frac, W, scales, outliers, top):
+    """Per (scale, pair) the log-likelihood of the density stage's grid (:func:`_grid_log_likelihood`)."""
+    with _LAUNCH:
+        return _grid_log_likelihood(table, index, frac, W, scales, float(outliers), float(top))
+
+
+@njit(cache=True, parallel=True)
+def _grid_log_likelihood(table, index, frac, W, scales, outliers, top):  # pragma: no cover - compiled
+    """``sum_v W_v log((1 - outliers) d_p(x_av) / scales_a + outliers / top)``, one pair per task.
+
+    ``table[p]`` holds pair ``p``'s density on an even grid of ``log x``;
+    radius ``v`` at scale ``a`` lies between its points ``index[a, v]`` and
+    the next, a share ``frac[a, v]`` of the way (linear interpolation), as in
+    :func:`core.fit.density._grid_log_likelihood`.
+    """
+    P = table.shape[0]
+    S, N = index.shape
+    out = np.empty((S, P))
+    floor = outliers / top
+    for p in prange(P):
+        row = table[p]
+        for a in range(S):
+            g = (1.0 - outliers) / scales[a]
+            acc = 0.0
+            for v in range(N):
+                i = index[a, v]
+                f = frac[a, v]
+                val = (1.0 - f) * row[i] + f * row[i + 1]
+                acc += W[v] * np.log(max(g * val + floor, 1e-300))
+            out[a, p] = acc
     return out

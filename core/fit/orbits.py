@@ -21,8 +21,9 @@ the sum of a co- and a counter-rotating circle is any ellipse, Eq. 2 with
 the e_X, e_Y roll). For fixed ``(k, q)`` this is linear; the per-fiber
 ``A, B`` are eliminated fiber by fiber (a 2 x 2 block each) and the
 remaining three global unknowns solved from the Schur complement, so one
-evaluation costs two passes over the vertices (:func:`core.fit.kernels.orbit_sums`,
-fiber by fiber on every core); ``(k, q)`` is found by
+evaluation costs one pass over the vertices (:func:`core.fit.kernels.orbit_sums`,
+fiber by fiber on every core: the squared error too follows from the Gram
+sums); ``(k, q)`` is found by
 Nelder-Mead on the remaining squared error. Migration (Eq. 3) adds terms
 at ``k + (1 +- s) q`` the model leaves in the residual; they average out
 over fibers with random migration phases.
@@ -70,32 +71,38 @@ class _Orbits:
         """Per fiber, the number of its vertices still in the fit."""
         return np.bincount(self.seg, self.vertex, self.n)
 
-    def solve(self, k: float, q: float, weight: np.ndarray,
-              slack: float) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    def solve(self, k: float, q: float, weight: np.ndarray, slack: float,
+              residual: bool = False) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
         """(squared error, global unknowns (a0, a1, H), per-fiber squared error, per-fiber A) at (k, q).
 
         ``slack`` softens the constraint on the mean orbit term (module notes):
-        0 enforces it, larger values trust the data more.
+        0 enforces it, larger values trust the data more. The errors come from
+        the fibers' Gram sums (one pass over the vertices); with ``residual``
+        every vertex's residual is computed too (``self.residual``, a second
+        pass) and the per-fiber errors are summed from it.
         """
         f = weight
         sums = kernels.orbit_sums(self.offsets, self.z, self.w, self.turn, self.vertex, k, q)
-        n = self.kept()
+        n = sums[:, 9].real
         # per-fiber Gram blocks (Hermitian): G^H G, G^H D, G^H w; and the global D^H D, D^H w
-        gg = np.empty((self.n, 2, 2), np.complex128)
-        gg[:, 0, 0] = n
-        gg[:, 1, 1] = n
-        gg[:, 0, 1] = sums[:, 0]
-        gg[:, 1, 0] = np.conj(gg[:, 0, 1])
-        gg += 1e-9 * np.maximum(n, 1)[:, None, None] * np.eye(2)
+        gram = np.empty((self.n, 2, 2), np.complex128)
+        gram[:, 0, 0] = n
+        gram[:, 1, 1] = n
+        gram[:, 0, 1] = sums[:, 0]
+        gram[:, 1, 0] = np.conj(gram[:, 0, 1])
+        gg = gram + 1e-9 * np.maximum(n, 1)[:, None, None] * np.eye(2)
         gd = sums[:, 1:7].reshape(self.n, 2, 3)
         gw = sums[:, 7:9]
-        dd = (f @ sums[:, 9:18]).reshape(3, 3)
-        dw = f @ sums[:, 18:21]
+        dd_f = sums[:, 9:18].reshape(self.n, 3, 3)
+        dw_f = sums[:, 18:21]
+        dd = np.einsum("f,fab->ab", f, dd_f)
+        dw = f @ dw_f
         inv = _inverse(gg)
         inv_gd = inv @ gd
         inv_gw = np.einsum("fab,fb->fa", inv, gw)
-        M = dd - np.einsum("f,fab,fbc->ac", f, np.conj(np.transpose(gd, (0, 2, 1))), inv_gd)
-        b = dw - np.einsum("f,fab,fb->a", f, np.conj(np.transpose(gd, (0, 2, 1))), inv_gw)
+        gd_h = np.conj(np.transpose(gd, (0, 2, 1)))
+        M = dd - np.einsum("f,fab,fbc->ac", f, gd_h, inv_gd)
+        b = dw - np.einsum("f,fab,fb->a", f, gd_h, inv_gw)
         # constraint: sum_f n_f A_f = 0 (A_f = first per-fiber unknown), by a Lagrange multiplier
         v = np.einsum("f,fb->b", f * n, inv_gd[:, 0, :])
         c = float(np.sum(f * n * n * inv[:, 0, 0].real))
@@ -108,8 +115,17 @@ class _Orbits:
         sol = np.linalg.solve(system, np.concatenate([b, [gval]]))
         x, nu = sol[:3], sol[3]
         beta = inv_gw - np.einsum("fab,b->fa", inv_gd, x) - inv[:, :, 0] * (n * nu)[:, None]
-        self.residual, per_fiber = kernels.orbit_residual(self.offsets, self.z, self.w, self.turn,
-                                                          self.vertex, k, q, x, np.ascontiguousarray(beta))
+        if residual:
+            self.residual, per_fiber = kernels.orbit_residual(
+                self.offsets, self.z, self.w, self.turn, self.vertex, k, q, x, np.ascontiguousarray(beta))
+        else:
+            # |w - G beta - D x|^2 per fiber, expanded over the Gram sums
+            gx = gd @ x
+            per_fiber = (sums[:, 21].real
+                         - 2.0 * np.real(np.sum(np.conj(beta) * gw, axis=1) + dw_f @ np.conj(x))
+                         + np.real(np.einsum("fa,fab,fb->f", np.conj(beta), gram, beta))
+                         + 2.0 * np.real(np.sum(np.conj(beta) * gx, axis=1))
+                         + np.real(np.einsum("a,fab,b->f", np.conj(x), dd_f, x)))
         return float(np.sum(f * per_fiber)), x, per_fiber, beta[:, 0]
 
 
@@ -172,7 +188,7 @@ def _refit(fibers: Curves, ply: np.ndarray, helix: PlyHelix, rounds: int, outlie
                        options={"initial_simplex": [kq, kq + [scale[0], 0.0], kq + [0.0, scale[1]]],
                                 "xatol": 1e-4 * abs(kq[0]), "fatol": 1e-10, "maxiter": 200})
         kq = res.x
-        _, x, per_fiber, orbit = orbits.solve(kq[0], kq[1], weight, slack)
+        _, x, per_fiber, orbit = orbits.solve(kq[0], kq[1], weight, slack, residual=True)
         mse = per_fiber / np.maximum(orbits.kept(), 1)
         on = weight > 0
         noise = max(float(np.sum(per_fiber[on]) / vertices), 1e-12 * amplitude)

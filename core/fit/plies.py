@@ -138,20 +138,22 @@ def _k_grid(length: float, K: int, kmax: float) -> np.ndarray:
     return np.arange(-n, n + 1) * dk
 
 
-def _curve_score(points: np.ndarray, seg: np.ndarray, n_curves: int, K: int, k: float,
-                 scale: float) -> tuple[float, float]:
-    """(strength, theta_1) of the K-fold pattern of the curves' means in the frame turning with k.
+def _curve_scores(points: np.ndarray, seg: np.ndarray, n_curves: int, K: int, ks: np.ndarray,
+                  scale: float) -> tuple[np.ndarray, np.ndarray]:
+    """(strength, theta_1) of the K-fold pattern of the curves' means in the frame turning with each k.
 
     In the frame turning with the true wavenumber every fiber circles a fixed
     ply centre, so its mean lies near that centre; at a wrong wavenumber the
     means collapse towards the axis. The K-th harmonic of the means, weighted
-    by vertex count, therefore peaks sharply at the true (K, k).
+    by vertex count, therefore peaks sharply at the true (K, k). All of
+    ``ks`` take one pass over the vertices (:func:`core.fit.kernels.turned_means`).
     """
     offsets = np.searchsorted(seg, np.arange(n_curves + 1))
     n = np.diff(offsets).astype(np.float64)
-    m = kernels.turned_means(offsets, np.ascontiguousarray(points, np.float64), k)
-    h = np.sum(n * np.abs(m) * np.exp(1j * K * np.angle(m)))
-    return float(np.abs(h) / (n.sum() * scale)), float(np.angle(h) / K)
+    m = kernels.turned_means(offsets, np.ascontiguousarray(points, np.float64),
+                             np.ascontiguousarray(ks, np.float64))
+    h = np.sum(n * np.abs(m) * np.exp(1j * K * np.angle(m)), axis=1)
+    return np.abs(h) / (n.sum() * scale), np.angle(h) / K
 
 
 def _harmonics(K: int) -> range:
@@ -189,25 +191,26 @@ def _best_k(points: np.ndarray, seg: np.ndarray, n_curves: int, K: int, candidat
             length: float, keep: int = 4) -> tuple[float, float, float]:
     """(k, theta_1, strength) of the strongest K-fold pattern turning with wavenumber k.
 
-    The curve-mean score of :func:`_curve_score` ranks the ``candidates``
+    The curve-mean score of :func:`_curve_scores` ranks the ``candidates``
     (:func:`_candidates`), and refines the best ``keep`` of them on K's own
     grid step and then a quarter of it.
     """
     scale = float(np.median(np.hypot(points[:, 0], points[:, 1])))
     dk = _k_step(length, K)
-    first = [_curve_score(points, seg, n_curves, K, k, scale)[0] for k in candidates]
-    best = (0.0, 0.0, -1.0)
-    for k0 in candidates[np.argsort(first)[::-1][:keep]]:
-        for k in k0 + dk * np.linspace(-1.0, 1.0, 9):
-            s, th = _curve_score(points, seg, n_curves, K, k, scale)
-            if s > best[2]:
-                best = (float(k), th, s)
-    k0 = best[0]
-    for k in k0 + dk * np.linspace(-0.25, 0.25, 11):
-        s, th = _curve_score(points, seg, n_curves, K, k, scale)
-        if s > best[2]:
-            best = (float(k), th, s)
-    return best
+    first = _curve_scores(points, seg, n_curves, K, candidates, scale)[0]
+    tops = candidates[np.argsort(first)[::-1][:keep]]
+    near = (tops[:, None] + dk * np.linspace(-1.0, 1.0, 9)).ravel()
+    best = _strongest(points, seg, n_curves, K, near, scale)
+    finer = _strongest(points, seg, n_curves, K, best[0] + dk * np.linspace(-0.25, 0.25, 11), scale)
+    return finer if finer[2] > best[2] else best
+
+
+def _strongest(points: np.ndarray, seg: np.ndarray, n_curves: int, K: int, ks: np.ndarray,
+               scale: float) -> tuple[float, float, float]:
+    """(k, theta_1, strength) at the first of ``ks`` with the strongest score."""
+    strength, theta = _curve_scores(points, seg, n_curves, K, ks, scale)
+    i = int(np.argmax(strength))
+    return float(ks[i]), float(theta[i]), float(strength[i])
 
 
 _HARMONICS = 6  # candidates come from harmonics 2 to this one, or to the largest K tried (_harmonics)

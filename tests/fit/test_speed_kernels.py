@@ -49,11 +49,37 @@ def test_orbit_sums_are_the_fibers_gram_sums():
     g = [np.exp(1j * (k + q) * z), np.exp(1j * (k - q) * z)]
     d = [np.ones_like(z), z, np.exp(1j * k * z) * turn]
     cols = ([np.conj(g[0]) * g[1]] + [np.conj(a) * b for a in g for b in d] + [np.conj(a) * wc for a in g]
-            + [np.conj(a) * b for a in d for b in d] + [np.conj(a) * wc for a in d])
+            + [np.conj(a) * b for a in d for b in d] + [np.conj(a) * wc for a in d] + [np.abs(wc) ** 2])
     seg = curves.segment_ids()
     for c, v in enumerate(cols):
         want = np.bincount(seg, (vertex * v).real) + 1j * np.bincount(seg, (vertex * v).imag)
         assert np.allclose(sums[:, c], want, rtol=1e-12, atol=1e-12)
+    assert sums.shape[1] == len(cols)
+
+
+def test_turned_means_are_every_curves_mean_in_each_turning_frame():
+    curves, w, _, z = _curves(3)
+    points = np.column_stack([w, np.cos(z), z])
+    ks = np.array([-3.0, 0.0, 0.4, 7.5])
+    m = kernels.turned_means(curves.offsets, points, ks)
+    seg = curves.segment_ids()
+    for j, k in enumerate(ks):
+        v = (points[:, 0] + 1j * points[:, 1]) * np.exp(-1j * k * z)
+        want = (np.bincount(seg, v.real) + 1j * np.bincount(seg, v.imag)) / curves.counts
+        assert np.allclose(m[j], want, rtol=1e-12, atol=1e-12)
+
+
+def test_grid_log_likelihood_is_the_interpolated_mixture():
+    g = np.random.default_rng(4)
+    table = g.uniform(0.0, 3.0, (5, 40)).astype(np.float32)
+    index = g.integers(0, 39, (3, 25))
+    frac = g.uniform(0.0, 1.0, (3, 25))
+    W, scales = g.uniform(0.1, 2.0, 25), np.array([0.8, 1.0, 1.3])
+    out = kernels.grid_log_likelihood(table, index, frac, W, scales, 0.01, 1.2)
+    for a in range(3):
+        val = (1 - frac[a]) * table[:, index[a]] + frac[a] * table[:, index[a] + 1]
+        want = np.log(0.99 * val / scales[a] + 0.01 / 1.2) @ W
+        assert np.allclose(out[a], want, rtol=1e-12)
 
 
 def test_cli_fit_quiet_prints_nothing(tmp_path):
