@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from core.curves import Curves
+from core.fit.chain import join_pieces
 from core.fit.migration import LoopHumps
 from core.generate import plan_yarn
 from core.model import Normal, Sample, YarnParams
@@ -167,6 +168,43 @@ def _continued(pieces: list, balanced: float, reach: float = 1.0, tolerance: flo
     return np.where(mutual, best_in, -1)
 
 
+def _end_links(pieces: list, balanced: float, inner_of: np.ndarray, tolerance: float = 1.0,
+               max_angle: float = 50.0) -> np.ndarray:
+    """``inner_of`` of :func:`_continued` with the hair pieces whose ends meet end to end added.
+
+    Where CT breaks a hair, one vertex is lost and the outer piece starts a
+    vertex spacing or two beyond the inner one's tip, along its direction.
+    A piece of a few vertices has no line of its own in ``(r, z, phi)`` (its
+    angle near the ply centre is noise), so the line match misses it and the
+    inner piece's end was taken for the hair's tip (family seed 1, pieces of
+    0.23 cm at 0.011 cm spacing: a quarter of the short tips had their outer
+    piece in the sample). The join stage's rule (:func:`core.fit.chain.join_pieces`:
+    mutual best continuation along both end tangents) links such ends; among
+    hair pieces, sparse outside the ply, it is run looser (``tolerance``
+    vertex spacings of lateral miss, ``max_angle``). A link counts when it
+    runs outwards, from a tip to a root no more than 0.1 inside it, within a
+    ply, and neither piece is linked that way already.
+    """
+    n = len(pieces)
+    if n < 2:
+        return inner_of
+    curves = Curves.from_list([p * np.array([balanced, balanced, 1.0]) for _, p, _ in pieces])
+    chains = join_pieces(curves, tolerance=tolerance, max_angle=max_angle).members
+    out = inner_of.copy()
+    has_outer = np.zeros(n, bool)
+    has_outer[inner_of[inner_of >= 0]] = True
+    for chain in chains:
+        for a, c in zip(chain[:-1], chain[1:]):
+            inner, outer = (a, c) if pieces[a][2][-1] <= pieces[c][2][-1] else (c, a)
+            _, _, ri = pieces[inner]
+            ko, _, ro = pieces[outer]
+            if ko != pieces[inner][0] or ro[0] < ri[-1] - 0.1 or has_outer[inner] or out[outer] >= 0:
+                continue
+            out[outer] = inner
+            has_outer[inner] = True
+    return out
+
+
 def _whole_loops(fragments: list, balanced: float, reach: float = 0.04) -> list[float]:
     """Peak radii (cm) of the loops that the loop fragments make up: two fragments are one loop
     cut by CT when their outer ends (the cut) lie within ``reach`` (cm) of each other in the
@@ -259,7 +297,7 @@ def fit_flyaways(curves: Curves, r: np.ndarray, threshold: np.ndarray, ply: np.n
     loops += _whole_loops(fragments, balanced)
     # a hair broken by CT is one hair: a piece that carries another on outwards adds no hair,
     # and the inner piece's end is no tip
-    inner_of = _continued(hair_pieces, balanced)
+    inner_of = _end_links(hair_pieces, balanced, _continued(hair_pieces, balanced))
     continued = inner_of >= 0
     has_outer = np.zeros(len(hair_pieces), bool)
     has_outer[inner_of[continued]] = True

@@ -21,7 +21,7 @@ import pytest
 from core.curves import Curves
 from core.fit import FitOptions, MeasuredSample, fit_yarn
 from core.fit.degrade import degrade
-from core.fit.flyaways import fit_flyaways
+from core.fit.flyaways import fit_flyaways, short_hairs
 from core.generate import generate
 from core.model import Sample
 from tests.fit.random_yarns import random_params
@@ -144,3 +144,47 @@ def test_a_loop_cut_by_ct_counts_once() -> None:
         fit = fit_flyaways(pieces, rr, np.array([1.2]), np.zeros(2, np.int16), 0.03, (-1.0, 1.0),
                            wavenumber=10.0)
         assert (fit.hairs, fit.loops) == (0, loops)
+
+
+def _cut_hairs(seed: int, cut: int, shift: float, n: int = 40, b: float = 0.036, spacing: float = 0.0114):
+    """``n`` hairs from the ply centre sampled at a coarse ``spacing`` (cm), each cut once at vertex
+    ``cut`` (lost), its outer piece moved by ``shift`` (cm) along z; fitted with a threshold of 1.45."""
+    g = np.random.default_rng(seed)
+    tips = g.normal(1.73, 0.2, n)
+    parts = []
+    for T in tips:
+        r = np.linspace(0.0, T, 2000)
+        z = g.uniform(-0.4, 0.4) + g.normal(0.0, 0.05) / T * r
+        phi = g.uniform(0, 2 * np.pi) + g.normal(0.5, 0.3) / T * r
+        p = np.stack([b * r * np.cos(phi), b * r * np.sin(phi), z], axis=1)
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+        at = np.append(np.arange(0.0, arc[-1], spacing), arc[-1])
+        q = np.stack([np.interp(at, arc, p[:, k]) for k in range(3)], axis=1)
+        parts += [q[:cut], q[cut + 1:] + np.array([0.0, 0.0, shift])]
+    pieces = Curves.from_list(parts)
+    pieces = Curves(pieces.points / np.array([b, b, 1.0]), pieces.offsets)
+    r = np.hypot(pieces.points[:, 0], pieces.points[:, 1])
+    t = 1.45
+    whole = short_hairs(pieces, r) & (np.maximum.reduceat(r, pieces.offsets[:-1]) <= t)
+    sel = (np.maximum.reduceat(r, pieces.offsets[:-1]) > t) | whole
+    fly = pieces.select(sel)
+    rf = np.concatenate([r[pieces.offsets[i]:pieces.offsets[i + 1]] for i in np.flatnonzero(sel)])
+    fit = fit_flyaways(fly, rf, np.array([t]), np.zeros(len(fly), np.int16), b, (-1.0, 1.0),
+                       whole_hairs=whole[sel])
+    return fit, b * tips.mean()
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("cut", [3, 4])
+def test_a_hair_cut_near_its_root_at_coarse_spacing_counts_once(seed: int, cut: int) -> None:
+    """At 0.011 cm spacing (family seeds 1, 6, 8) a hair has about 10 vertices, and a break near
+    its root leaves an inner piece of 3-4 vertices, too few for a line in (r, z, phi): its end
+    was taken for a tip. Linked end to end (as the join stage links fibers), 40 such hairs count
+    as 41-45 and their tips are 5-8 % short (the inner piece's lost vertex), where they counted as
+    54-68 with tips 18-25 % short. Control: the outer pieces moved 0.05 cm along z stay apart
+    (57-75 hairs)."""
+    fit, tip = _cut_hairs(seed, cut, 0.0)
+    assert fit.hairs <= 1.15 * 40
+    assert np.mean(fit.hair_tips) == pytest.approx(tip, rel=0.1)
+    apart, _ = _cut_hairs(seed, cut, 0.05)
+    assert apart.hairs >= 1.3 * 40
