@@ -48,8 +48,10 @@ CASES = [
 
 # (seed, mode, criterion) the fit misses on CASES, with the measured value and its cause
 KNOWN_GAPS = {
-    # hair tip 0.0527 vs 0.0629 (-16 %); cause not measured yet (seeds 6 and 8 of the family
-    # bench, 3 cm with pieces of 0.13-0.15 cm, miss it too, by 21 %)
+    # hair tip 0.0527 vs 0.0629 (-16 %): at 0.011 cm vertex spacing a hair has about 10 vertices,
+    # and 14 % of them lose their tip to a break (the cut vertex, or an outer piece of under 3
+    # vertices dropped), which the data no longer shows; undamaged, the tip is 7.5 % short already
+    # (seeds 6 and 8 of the family bench, 3 cm at 0.010 cm spacing, miss it too, by 21 %)
     (1, "fibers", "hair_tip"),
     # e_X +15 %, e_Y +15 %, rho_loop -39 %: loops lifted on 68 % of 620 fibers widen the
     # cross-section the provisional ellipse comes from, and on 0.5 cm in pieces of 0.15 cm most
