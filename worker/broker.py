@@ -23,6 +23,7 @@ other way round; a worker started without ``-Q`` consumes both.
 
 from __future__ import annotations
 
+import logging
 import time
 
 from celery import Celery
@@ -32,7 +33,12 @@ from store.settings import Settings, get_settings
 
 __all__ = ["make_celery", "is_embedded_broker", "prune_embedded_broker", "prepare_embedded_broker",
            "FIT_QUEUE", "FIT_TASK", "RENDER_QUEUE", "RENDER_TASK", "TEXTILE_QUEUE", "TEXTILE_TASK",
-           "TEXTILE_PLAN_TASK", "QUEUES"]
+           "TEXTILE_PLAN_TASK", "QUEUES", "send"]
+
+log = logging.getLogger(__name__)
+
+#: How often and how fast a message is retried before :func:`send` gives up.
+SEND_RETRY = {"max_retries": 2, "interval_start": 0.2, "interval_step": 0.5, "interval_max": 1.0}
 
 #: The queue the fit tasks go through, and the registered name of the fit task
 #: (:func:`worker.tasks.fit_job`).
@@ -143,3 +149,21 @@ def prune_embedded_broker(broker_url: str) -> int:
     with _broker_engines[broker_url].begin() as conn:
         return conn.execute(text("DELETE FROM kombu_message WHERE visible = 0")).rowcount
 
+
+
+def send(celery: Celery, task: str, args: list, what: str, *, queue: str | None = None,
+         countdown: float | None = None, connection=None) -> bool:
+    """Send ``task(*args)``, retried briefly; False, after logging, when the broker is unreachable.
+
+    Every caller keeps its own ledger row queued, so a lost send is made good by
+    a worker's sweep (or the next request): no request fails for a broker outage.
+    ``what`` names the message in the log.
+    """
+    routing = {} if queue is None else {"queue": queue}   # no queue: the app's task routes
+    try:
+        celery.send_task(task, args=args, countdown=countdown, connection=connection,
+                         retry=True, retry_policy=SEND_RETRY, **routing)
+    except Exception as exc:  # any broker failure: the ledger keeps the work queued
+        log.warning("could not enqueue %s: %s", what, exc)
+        return False
+    return True

@@ -17,7 +17,7 @@ from datetime import datetime
 from sqlalchemy import Engine
 
 from store.ledger import FIT_JOBS, SweepResult
-from worker.broker import FIT_QUEUE, FIT_TASK
+from worker.broker import FIT_QUEUE, FIT_TASK, send
 from worker.ledger import give_up_if_exhausted
 
 __all__ = ["Sweeper", "SweepResult", "enqueue", "sweep", "queue_size"]
@@ -49,14 +49,7 @@ def enqueue(job_id: str, *, settings=None, app=None, engine: Engine | None = Non
         engine = get_engine((settings or get_settings()).database_url)
     app = app or _default_app(settings)
     FIT_JOBS.mark_sent(engine, job_id)
-    try:
-        app.send_task(FIT_TASK, args=[job_id], countdown=countdown, connection=connection,
-                      retry=True, retry_policy={"max_retries": 2, "interval_start": 0.2,
-                                                "interval_step": 0.5, "interval_max": 1.0})
-    except Exception as exc:  # any broker failure: the sweep recovers the job
-        log.warning("could not enqueue fit job %s: %s", job_id, exc)
-        return False
-    return True
+    return send(app, FIT_TASK, [job_id], f"fit job {job_id}", countdown=countdown, connection=connection)
 
 
 def queue_size(app=None, connection=None, queue: str | None = None) -> int:

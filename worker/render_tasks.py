@@ -37,7 +37,7 @@ from store.ledger import PREVIEWS, Heartbeat, new_lease_owner
 from store.models import Preview
 from store.settings import Settings, get_settings
 from worker.app import app
-from worker.broker import RENDER_QUEUE, RENDER_TASK
+from worker.broker import RENDER_QUEUE, RENDER_TASK, send
 
 __all__ = ["render_preview_task", "run_render", "claim", "enqueue_render", "RENDER_TIME_LIMIT_S"]
 
@@ -104,15 +104,7 @@ def run_render(cache_key: str, settings: Settings | None = None) -> str:
 def enqueue_render(cache_key: str, celery=None) -> bool:
     """Put the render of ``cache_key`` on the render queue; False (logged) when the broker
     is unreachable (the row stays queued and a later request enqueues it again)."""
-    celery = celery or app
-    try:
-        celery.send_task(RENDER_TASK, args=[cache_key], queue=RENDER_QUEUE, retry=True,
-                         retry_policy={"max_retries": 2, "interval_start": 0.2, "interval_step": 0.5,
-                                       "interval_max": 1.0})
-    except Exception as exc:  # any broker failure: the next request tries again
-        log.warning("could not enqueue preview %s: %s", cache_key, exc)
-        return False
-    return True
+    return send(celery or app, RENDER_TASK, [cache_key], f"preview {cache_key}", queue=RENDER_QUEUE)
 
 
 @app.task(name=RENDER_TASK, soft_time_limit=RENDER_TIME_LIMIT_S, time_limit=RENDER_TIME_LIMIT_S + 30)

@@ -42,7 +42,7 @@ from store.db import get_engine
 from store.models import TextileJob, TextileUnit, utcnow
 from store.settings import Settings, get_settings
 from worker.app import app
-from worker.broker import TEXTILE_PLAN_TASK, TEXTILE_QUEUE
+from worker.broker import TEXTILE_PLAN_TASK, TEXTILE_QUEUE, send
 from worker.dispatch import Sweeper, queue_size
 from worker.ledger import new_lease_owner
 from worker.textile_tasks import JobPlan, enqueue_unit, header_bytes, keep_inputs, plan_job, run_textiles
@@ -258,14 +258,8 @@ def _retry_or_fail(engine: Engine, job_id: str, owner: str, exc: Exception) -> s
 def enqueue_plan(job_id: str, celery=None, countdown: float | None = None) -> bool:
     """Send job ``job_id``'s planning to the textile queue; False (logged) when the broker is
     unreachable (the job stays queued and a worker's sweep sends it again)."""
-    try:
-        (celery or app).send_task(TEXTILE_PLAN_TASK, args=[job_id], queue=TEXTILE_QUEUE, countdown=countdown,
-                                  retry=True, retry_policy={"max_retries": 2, "interval_start": 0.2,
-                                                            "interval_step": 0.5, "interval_max": 1.0})
-    except Exception as exc:  # any broker failure: the sweep recovers the job
-        log.warning("could not enqueue the planning of textile job %s: %s", job_id, exc)
-        return False
-    return True
+    return send(celery or app, TEXTILE_PLAN_TASK, [job_id], f"the planning of textile job {job_id}",
+                queue=TEXTILE_QUEUE, countdown=countdown)
 
 
 def _requeue(engine: Engine, job_id: str, now: datetime, *conditions) -> bool:

@@ -62,7 +62,7 @@ from store.ledger import MAX_UNIT_ATTEMPTS, TEXTILE_UNITS, new_lease_owner
 from store.models import JobState, TextileJob, TextileUnit, utcnow
 from store.settings import Settings, get_settings
 from worker.app import app
-from worker.broker import TEXTILE_QUEUE, TEXTILE_TASK
+from worker.broker import TEXTILE_QUEUE, TEXTILE_TASK, send
 from worker.dispatch import Sweeper, queue_size
 
 __all__ = ["JobPlan", "PlannedUnit", "plan_job", "run_textiles", "yarn_radius", "header_bytes", "unit_bytes",
@@ -294,15 +294,8 @@ def _fail_job(engine: Engine, job_id: str, reason: str) -> bool:
 def enqueue_unit(job_id: str, index: int, celery=None, countdown: float | None = None) -> bool:
     """Send unit ``index`` of ``job_id`` to the textile queue; False (logged) when the broker is
     unreachable (the unit stays queued in the ledger and a worker's sweep sends it again)."""
-    try:
-        (celery or app).send_task(TEXTILE_TASK, args=[job_id, index], queue=TEXTILE_QUEUE,
-                                  countdown=countdown, retry=True,
-                                  retry_policy={"max_retries": 2, "interval_start": 0.2, "interval_step": 0.5,
-                                                "interval_max": 1.0})
-    except Exception as exc:  # any broker failure: the sweep recovers the unit
-        log.warning("could not enqueue textile unit %s/%d: %s", job_id, index, exc)
-        return False
-    return True
+    return send(celery or app, TEXTILE_TASK, [job_id, index], f"textile unit {job_id}/{index}",
+                queue=TEXTILE_QUEUE, countdown=countdown)
 
 
 def sweep(engine: Engine, celery=None, grace_s: float = 15.0, now: datetime | None = None) -> list:
