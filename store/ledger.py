@@ -44,15 +44,30 @@ from typing import Any
 from sqlalchemy import Engine, and_, false, literal, or_, select, true, update
 from sqlalchemy.orm import Session
 
-from store.models import FitJob, JobState, Preview, PreviewState, TextileUnit, UnitState, UtcDateTime, utcnow
+from store.models import (
+    FitJob,
+    JobState,
+    Preview,
+    PreviewState,
+    TextileJob,
+    TextileState,
+    TextileUnit,
+    UnitState,
+    UtcDateTime,
+    utcnow,
+)
 
-__all__ = ["Ledger", "Heartbeat", "SweepResult", "FIT_JOBS", "PREVIEWS", "TEXTILE_UNITS", "MAX_UNIT_ATTEMPTS",
+__all__ = ["Ledger", "Heartbeat", "SweepResult", "FIT_JOBS", "PREVIEWS", "TEXTILE_PLANS", "TEXTILE_UNITS",
+           "MAX_PLAN_ATTEMPTS", "MAX_UNIT_ATTEMPTS",
            "at", "new_lease_owner"]
 
 log = logging.getLogger(__name__)
 
 #: A textile unit is tried at most this often (a worker crash or an internal error each cost one).
 MAX_UNIT_ATTEMPTS = 4
+
+#: A textile job is planned at most this often (each worker crash or internal error costs one).
+MAX_PLAN_ATTEMPTS = 4
 
 #: A queued row is sent again whatever the queue holds once it has waited this long.
 STALE_QUEUED_S = 600.0
@@ -85,8 +100,8 @@ class Ledger:
     Parameters
     ----------
     model : type
-        The ORM class; it has ``state``, ``attempts``, ``lease_owner``,
-        ``lease_expires_at`` and ``updated_at`` columns.
+        The ORM class; it has ``state`` and ``updated_at`` columns and the
+        three lease columns named below.
     key : tuple of str
         The primary key's columns; a key is a scalar for one column, else a tuple.
     queued, running, succeeded, failed : str
@@ -95,6 +110,9 @@ class Ledger:
         The attempt limit: a number, the name of a column holding it, or None (no limit).
     name : str
         What a row is called in the log.
+    owner_column, expires_column, attempts_column : str
+        The lease holder, the lease's end and the attempts so far (default
+        ``lease_owner``, ``lease_expires_at``, ``attempts``).
     """
 
     model: type
@@ -105,6 +123,21 @@ class Ledger:
     failed: str = JobState.FAILED
     max_attempts: int | str | None = None
     name: str = "row"
+    owner_column: str = "lease_owner"
+    expires_column: str = "lease_expires_at"
+    attempts_column: str = "attempts"
+
+    @property
+    def _owner(self):
+        return getattr(self.model, self.owner_column)
+
+    @property
+    def _expires(self):
+        return getattr(self.model, self.expires_column)
+
+    @property
+    def _attempts(self):
+        return getattr(self.model, self.attempts_column)
 
     # -- conditions ---------------------------------------------------------------------
 
@@ -118,12 +151,12 @@ class Ledger:
         m = self.model
         return or_(m.state == self.queued,
                    and_(m.state == self.running,
-                        or_(m.lease_expires_at < now,
-                            m.lease_owner == previous_owner if previous_owner else false())))
+                        or_(self._expires < now,
+                            self._owner == previous_owner if previous_owner else false())))
 
     def held_by(self, owner: str):
         """Running under ``owner``'s lease."""
-        return and_(self.model.state == self.running, self.model.lease_owner == owner)
+        return and_(self.model.state == self.running, self._owner == owner)
 
     def _limit(self):
         if isinstance(self.max_attempts, str):
@@ -132,7 +165,7 @@ class Ledger:
 
     def attempts_left(self):
         limit = self._limit()
-        return true() if limit is None else self.model.attempts < limit
+        return true() if limit is None else self._attempts < limit
 
     # -- changes ------------------------------------------------------------------------
 
@@ -152,15 +185,15 @@ class Ledger:
         when it has attempts left and ``where`` holds, setting ``values`` besides; True when taken."""
         now = now or utcnow()
         return self._change(bind, key, (self.attempts_left(), self.takeable(now, previous_owner), *where), {
-            "state": self.running, "lease_owner": owner, "attempts": self.model.attempts + 1,
-            "lease_expires_at": now + timedelta(seconds=lease_seconds), "updated_at": now, **values})
+            "state": self.running, self.owner_column: owner, self.attempts_column: self._attempts + 1,
+            self.expires_column: now + timedelta(seconds=lease_seconds), "updated_at": now, **values})
 
     def heartbeat(self, bind: Session | Engine, key: Hashable, owner: str, lease_seconds: float,
                   **values) -> bool:
         """Extend ``owner``'s lease to ``lease_seconds`` from now, setting ``values``; False when
         the lease is lost."""
         return self._change(bind, key, (self.held_by(owner),),
-                            {"lease_expires_at": utcnow() + timedelta(seconds=lease_seconds), **values})
+                            {self.expires_column: utcnow() + timedelta(seconds=lease_seconds), **values})
 
     def complete(self, bind: Session | Engine, key: Hashable, owner: str, **values) -> bool:
         """Mark ``owner``'s row succeeded with ``values``; False when the lease is lost."""
@@ -172,24 +205,24 @@ class Ledger:
 
     def _finish(self, bind, key, owner: str, state: str, values: dict) -> bool:
         return self._change(bind, key, (self.held_by(owner),),
-                            {"state": state, "lease_expires_at": None, "updated_at": utcnow(), **values})
+                            {"state": state, self.expires_column: None, "updated_at": utcnow(), **values})
 
     def exhausted(self, now: datetime):
         """Takeable but out of attempts."""
         limit = self._limit()
-        return and_(false() if limit is None else self.model.attempts >= limit, self.takeable(now))
+        return and_(false() if limit is None else self._attempts >= limit, self.takeable(now))
 
     def give_up(self, bind: Session | Engine, key: Hashable, now: datetime | None = None, **values) -> bool:
         """Fail the row, with ``values``, if it is takeable but has used all its attempts."""
         now = now or utcnow()
         return self._change(bind, key, (self.exhausted(now),),
-                            {"state": self.failed, "lease_expires_at": None, "updated_at": now, **values})
+                            {"state": self.failed, self.expires_column: None, "updated_at": now, **values})
 
     def requeue(self, bind: Session | Engine, key: Hashable, *where, now: datetime | None = None,
                 **values) -> bool:
         """Put the row back to queued (lease cleared, sent at ``now``) when ``where`` holds."""
-        return self._change(bind, key, where, {"state": self.queued, "lease_owner": None,
-                                               "lease_expires_at": None, "updated_at": now or utcnow(),
+        return self._change(bind, key, where, {"state": self.queued, self.owner_column: None,
+                                               self.expires_column: None, "updated_at": now or utcnow(),
                                                **values})
 
     def mark_sent(self, bind: Session | Engine, key: Hashable, now: datetime | None = None) -> bool:
@@ -220,8 +253,8 @@ class Ledger:
         result = SweepResult()
         with Session(engine) as session:
             expired = session.execute(
-                select(*keys, m.attempts, limit if limit is not None else literal(None))
-                .where(m.state == self.running, m.lease_expires_at < now, *where)).all()
+                select(*keys, self._attempts, limit if limit is not None else literal(None))
+                .where(m.state == self.running, self._expires < now, *where)).all()
             waiting = session.execute(
                 select(*keys, m.updated_at)
                 .where(m.state == self.queued, m.updated_at < now - timedelta(seconds=grace_s), *where)).all()
@@ -231,7 +264,7 @@ class Ledger:
                 if give_up(key, attempts):
                     result.given_up.append(key)
                 continue
-            if self.requeue(engine, key, m.state == self.running, m.lease_expires_at < now, now=now,
+            if self.requeue(engine, key, m.state == self.running, self._expires < now, now=now,
                             **requeued):
                 log.warning("%s %s: lease expired (worker lost), queued again", self.name, key)
                 if send(key):
@@ -331,3 +364,10 @@ PREVIEWS = Ledger(Preview, ("cache_key",), queued=PreviewState.QUEUED, running=P
 TEXTILE_UNITS = Ledger(TextileUnit, ("job_id", "index"), queued=UnitState.QUEUED, running=UnitState.RUNNING,
                        succeeded=UnitState.DONE, failed=UnitState.FAILED, max_attempts=MAX_UNIT_ATTEMPTS,
                        name="textile unit")
+
+#: The planning of textile jobs (:mod:`worker.textile_plan`): planned succeeds as ``running``
+#: (its units then run), under the job's ``plan_*`` lease columns.
+TEXTILE_PLANS = Ledger(TextileJob, ("id",), queued=TextileState.QUEUED, running=TextileState.PLANNING,
+                       succeeded=TextileState.RUNNING, failed=TextileState.FAILED,
+                       max_attempts=MAX_PLAN_ATTEMPTS, name="textile job plan", owner_column="plan_owner",
+                       expires_column="plan_expires_at", attempts_column="plan_attempts")

@@ -38,7 +38,7 @@ from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
 __all__ = [
     "Base", "ApiKey", "Yarn", "FitJob", "Upload", "Preview", "TextileJob", "TextileUnit", "new_id", "utcnow",
-    "JobState", "PreviewState", "UnitState", "YARN_SOURCES", "UPLOAD_ROLES",
+    "JobState", "PreviewState", "TextileState", "UnitState", "YARN_SOURCES", "UPLOAD_ROLES",
 ]
 
 #: The ``info`` of every column that holds a blob store key (the orphan sweep keeps those).
@@ -61,6 +61,16 @@ class PreviewState(StrEnum):
     QUEUED = "queued"
     RENDERING = "rendering"
     READY = "ready"
+    FAILED = "failed"
+
+
+class TextileState(StrEnum):
+    """The state of a textile job: a worker plans it (``planning``), then its units run."""
+
+    QUEUED = "queued"
+    PLANNING = "planning"
+    RUNNING = "running"
+    SUCCEEDED = "succeeded"
     FAILED = "failed"
 
 

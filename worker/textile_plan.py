@@ -25,11 +25,10 @@ message the broker lost, as :func:`worker.textile_tasks.sweep` does for units.
 from __future__ import annotations
 
 import logging
-import threading
-from datetime import datetime, timedelta
+from datetime import datetime
 
 from celery.signals import worker_ready, worker_shutdown
-from sqlalchemy import Engine, and_, func, or_, select, update
+from sqlalchemy import Engine, func, select
 from sqlalchemy.orm import Session
 
 from core.errors import YarnfitError
@@ -39,6 +38,7 @@ from core.textile.parallel import default_jobs
 from core.textile.populate import Textile
 from store.blobs import BlobStore
 from store.db import get_engine
+from store.ledger import MAX_PLAN_ATTEMPTS, TEXTILE_PLANS, Heartbeat
 from store.models import TextileJob, TextileUnit, utcnow
 from store.settings import Settings, get_settings
 from worker.app import app
@@ -52,15 +52,10 @@ __all__ = ["run_plan", "claim_plan", "check_limits", "enqueue_plan", "sweep_plan
 
 log = logging.getLogger(__name__)
 
-#: A job is planned at most this often (each worker crash or internal error costs one).
-MAX_PLAN_ATTEMPTS = 4
-
 #: Most bytes a vertex takes in each format (with its share of curve headers), for refusing
 #: an output over the byte limit before planning; the text formats print at most 16 characters
 #: a coordinate (``%.9g``).
 BYTES_PER_VERTEX = {"bcc": 16, "ply": 20, "txt": 52, "obj": 72, "mitsuba": 70}
-
-_STALE_QUEUED_S = 600.0
 
 
 class LimitExceeded(YarnfitError):
@@ -86,11 +81,6 @@ def check_limits(textiles: list[Textile], fmt: str, settings: Settings) -> None:
                             "or choose bcc")
 
 
-def _takeable(now: datetime):
-    return or_(TextileJob.state == "queued",
-               and_(TextileJob.state == "planning", TextileJob.plan_expires_at < now))
-
-
 def claim_plan(engine: Engine, blobs: BlobStore, job_id: str, owner: str,
                lease_seconds: float) -> tuple[str, str] | None:
     """Take job ``job_id`` to plan it; returns the keys of the plan and header blobs this attempt
@@ -101,19 +91,9 @@ def claim_plan(engine: Engine, blobs: BlobStore, job_id: str, owner: str,
     with Session(engine) as session:
         previous = session.execute(select(TextileJob.plan_blob, TextileJob.header_blob)
                                    .where(TextileJob.id == job_id)).first()
-        if previous is None:
-            return None
-        taken = session.execute(
-            update(TextileJob)
-            .where(TextileJob.id == job_id, TextileJob.plan_attempts < MAX_PLAN_ATTEMPTS, _takeable(now),
-                   TextileJob.plan_blob == previous[0])
-            .values(state="planning", plan_owner=owner, plan_attempts=TextileJob.plan_attempts + 1,
-                    plan_expires_at=now + timedelta(seconds=lease_seconds), plan_blob=keys[0],
-                    header_blob=keys[1], started_at=func.coalesce(TextileJob.started_at, now))
-            .execution_options(synchronize_session=False)
-        ).rowcount
-        if taken != 1:
-            session.rollback()
+        if previous is None or not TEXTILE_PLANS.claim(
+                session, job_id, owner, lease_seconds, now=now, where=(TextileJob.plan_blob == previous[0],),
+                plan_blob=keys[0], header_blob=keys[1], started_at=func.coalesce(TextileJob.started_at, now)):
             return None
         session.commit()
     for key in previous:
@@ -122,52 +102,15 @@ def claim_plan(engine: Engine, blobs: BlobStore, job_id: str, owner: str,
     return keys
 
 
-class _Renewal:
-    """Renews a planning lease every third of it in a daemon thread, while planning runs."""
-
-    def __init__(self, engine: Engine, job_id: str, owner: str, lease_seconds: float):
-        self.engine, self.job_id, self.owner, self.lease = engine, job_id, owner, lease_seconds
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="plan-lease", daemon=True)
-
-    def _run(self) -> None:
-        while not self._stop.wait(self.lease / 3):
-            try:
-                with Session(self.engine) as session:
-                    session.execute(
-                        update(TextileJob)
-                        .where(TextileJob.id == self.job_id, TextileJob.state == "planning",
-                               TextileJob.plan_owner == self.owner)
-                        .values(plan_expires_at=utcnow() + timedelta(seconds=self.lease))
-                        .execution_options(synchronize_session=False))
-                    session.commit()
-            except Exception as exc:  # the database is away: the next tick tries again
-                log.warning("textile job %s: could not renew the planning lease: %s", self.job_id, exc)
-
-    def __enter__(self) -> _Renewal:
-        self._thread.start()
-        return self
-
-    def __exit__(self, *_exc) -> None:
-        self._stop.set()
-        self._thread.join()
-
-
 def _record_plan(engine: Engine, job_id: str, owner: str, plan: JobPlan, header_size: int,
                  total: int | None) -> bool:
     """Record ``owner``'s plan on the job and add its units, in one transaction; False (nothing
     written) when ``owner`` lost the lease."""
     now = utcnow()
     with Session(engine) as session:
-        moved = session.execute(
-            update(TextileJob)
-            .where(TextileJob.id == job_id, TextileJob.state == "planning", TextileJob.plan_owner == owner)
-            .values(state="running", plan_owner=None, plan_expires_at=None, header_size=header_size,
-                    n_fibers=len(plan.counts), n_vertices=plan.n_vertices, n_units=len(plan.units),
-                    total_bytes=total)
-            .execution_options(synchronize_session=False)
-        ).rowcount
-        if moved != 1:
+        if not TEXTILE_PLANS.complete(session, job_id, owner, plan_owner=None, header_size=header_size,
+                                      n_fibers=len(plan.counts), n_vertices=plan.n_vertices,
+                                      n_units=len(plan.units), total_bytes=total):
             session.rollback()
             return False
         session.add_all([TextileUnit(job_id=job_id, index=i, run=u.run, spec=u.spec, start=u.start,
@@ -176,17 +119,9 @@ def _record_plan(engine: Engine, job_id: str, owner: str, plan: JobPlan, header_
     return True
 
 
-def _fail_plan(engine: Engine, job_id: str, owner: str | None, reason: str) -> None:
-    """Fail the job with ``reason`` (while ``owner`` plans it; any owner when None)."""
-    held = [TextileJob.plan_owner == owner] if owner is not None else []
-    with Session(engine) as session:
-        session.execute(
-            update(TextileJob)
-            .where(TextileJob.id == job_id, TextileJob.state.in_(("queued", "planning")), *held)
-            .values(state="failed", reason=reason[:2000], finished_at=utcnow(), plan_owner=None,
-                    plan_expires_at=None)
-            .execution_options(synchronize_session=False))
-        session.commit()
+def _fail_plan(engine: Engine, job_id: str, owner: str, reason: str) -> None:
+    """Fail the job with ``reason`` while ``owner`` plans it."""
+    TEXTILE_PLANS.fail(engine, job_id, owner, reason=reason[:2000], finished_at=utcnow(), plan_owner=None)
 
 
 def run_plan(job_id: str, settings: Settings | None = None, celery=None) -> str:
@@ -205,7 +140,7 @@ def run_plan(job_id: str, settings: Settings | None = None, celery=None) -> str:
             if job is None:
                 return "skipped"
             session.expunge_all()
-        with _Renewal(engine, job_id, owner, settings.lease_seconds):
+        with Heartbeat(engine, TEXTILE_PLANS, job_id, owner, settings.lease_seconds):
             curves = load_centre_curves(blobs.path(job.upload_blob), job.options["spacing"],
                                         name=job.upload_name)
             textiles = run_textiles(curves, job.options)
@@ -250,7 +185,7 @@ def _retry_or_fail(engine: Engine, job_id: str, owner: str, exc: Exception) -> s
     if attempts >= MAX_PLAN_ATTEMPTS:
         _fail_plan(engine, job_id, owner, f"planning: internal error: {type(exc).__name__}: {exc}")
         return "failed"
-    if _requeue(engine, job_id, utcnow(), TextileJob.state == "planning", TextileJob.plan_owner == owner):
+    if TEXTILE_PLANS.requeue(engine, job_id, TEXTILE_PLANS.held_by(owner)):
         enqueue_plan(job_id, countdown=2.0)
     return "retry"
 
@@ -262,55 +197,25 @@ def enqueue_plan(job_id: str, celery=None, countdown: float | None = None) -> bo
                 queue=TEXTILE_QUEUE, countdown=countdown)
 
 
-def _requeue(engine: Engine, job_id: str, now: datetime, *conditions) -> bool:
-    """Put job ``job_id`` back to ``queued`` (sent at ``now``) if ``conditions`` hold; True when it did."""
-    with Session(engine) as session:
-        moved = session.execute(
-            update(TextileJob).where(TextileJob.id == job_id, *conditions)
-            .values(state="queued", plan_owner=None, plan_expires_at=None, updated_at=now)
-            .execution_options(synchronize_session=False)
-        ).rowcount
-        session.commit()
-    return moved == 1
-
-
 def sweep_plans(engine: Engine, celery=None, grace_s: float = 15.0, now: datetime | None = None) -> list[str]:
-    """Put back jobs whose planner died and re-send jobs whose planning message was lost; returns them.
+    """Put back jobs whose planner died and re-send jobs whose planning message was lost
+    (:meth:`store.ledger.Ledger.sweep`); returns those sent.
 
     * ``planning`` with an expired lease: back to ``queued`` and sent again (the job fails
-      once it has used :data:`MAX_PLAN_ATTEMPTS`);
+      once it has used :data:`~store.ledger.MAX_PLAN_ATTEMPTS`);
     * ``queued`` and last sent more than ``grace_s`` ago while the textile queue is empty,
       or more than 10 minutes ago whatever it holds: sent again.
     """
-    now = now or utcnow()
-    with Session(engine) as session:
-        expired = session.execute(
-            select(TextileJob.id, TextileJob.plan_attempts)
-            .where(TextileJob.state == "planning", TextileJob.plan_expires_at < now)).all()
-        waiting = session.execute(
-            select(TextileJob.id, TextileJob.updated_at)
-            .where(TextileJob.state == "queued",
-                   TextileJob.updated_at < now - timedelta(seconds=grace_s))).all()
-    sent = []
-    for job_id, attempts in expired:
-        if attempts >= MAX_PLAN_ATTEMPTS:
-            _fail_plan(engine, job_id, None, f"gave up planning after {attempts} attempts: the workers "
-                                             "planning it stopped")
-            continue
-        if _requeue(engine, job_id, now, TextileJob.state == "planning", TextileJob.plan_expires_at < now):
-            log.warning("textile job %s: planning lease expired (worker lost), queued again", job_id)
-            sent.append(job_id)
-    if waiting:
-        empty = queue_size(celery or app, queue=TEXTILE_QUEUE) == 0
-        stale = now - timedelta(seconds=_STALE_QUEUED_S)
-        for job_id, updated_at in waiting:
-            if (empty or updated_at < stale) and _requeue(engine, job_id, now, TextileJob.state == "queued",
-                                                          TextileJob.updated_at == updated_at):
-                log.warning("textile job %s: queued but not on the queue, sent again", job_id)
-                sent.append(job_id)
-    for job_id in sent:
-        enqueue_plan(job_id, celery)
-    return sent
+    def give_up(job_id: str, attempts: int) -> bool:
+        return TEXTILE_PLANS.give_up(engine, job_id, now, finished_at=utcnow(), plan_owner=None,
+                                     reason=f"gave up planning after {attempts} attempts: the workers "
+                                            "planning it stopped")
+
+    result = TEXTILE_PLANS.sweep(
+        engine, send=lambda job_id: enqueue_plan(job_id, celery),
+        queue_empty=lambda: queue_size(celery or app, queue=TEXTILE_QUEUE) == 0, give_up=give_up,
+        grace_s=grace_s, now=now)
+    return result.expired + result.lost
 
 
 @app.task(name=TEXTILE_PLAN_TASK)

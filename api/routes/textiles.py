@@ -30,14 +30,14 @@ from core import export, formats
 from core.errors import FormatError
 from core.model import YarnParams
 from store.blobs import BlobStore, BlobTooLarge
-from store.models import TextileJob, TextileUnit, Yarn, utcnow
+from store.models import TextileJob, TextileState, TextileUnit, Yarn, utcnow
 
 __all__ = ["router", "textile_out", "TextileOut", "TextilePage"]
 
 router = APIRouter(tags=["textiles"], responses=ERROR_RESPONSES)
 
 _CHUNK = 1 << 20
-_STATES = Literal["queued", "planning", "running", "succeeded", "failed"]
+_STATES = Literal[tuple(s.value for s in TextileState)]
 
 
 class RunOut(BaseModel):
@@ -81,9 +81,9 @@ class TextilePage(BaseModel):
 
 
 def textile_out(job: TextileJob) -> TextileOut:
-    planned = job.state not in ("queued", "planning") and job.n_units > 0
+    planned = job.state not in (TextileState.QUEUED, TextileState.PLANNING) and job.n_units > 0
     eta = None
-    if job.state == "running" and job.started_at is not None and job.vertices_done > 0:
+    if job.state == TextileState.RUNNING and job.started_at is not None and job.vertices_done > 0:
         elapsed = (utcnow() - job.started_at).total_seconds()
         eta = max(0.0, elapsed * (job.n_vertices - job.vertices_done) / job.vertices_done)
     o = job.options
