@@ -1,10 +1,10 @@
-"""The ledger of the service's work: fit jobs, preview renders and textile work units.
+"""The ledger of the service's work: fit jobs, preview renders, textile plans and work units.
 
 The queue's messages carry a row's key only and may be lost or repeated;
 correctness rests on the row, which only these conditional ``UPDATE`` s
 change. Each table's :class:`Ledger` names its key, the spelling of the four
-states (:class:`store.models.JobState`: queued, running, succeeded, failed)
-and its attempt limit, and offers one vocabulary:
+states (:class:`store.models.JobState`: queued, running, succeeded, failed),
+its lease columns and its attempt limit, and offers one vocabulary:
 
 * :meth:`Ledger.claim`: a row that is queued, or running under an expired
   lease (its worker died), becomes running with a lease for one owner and
