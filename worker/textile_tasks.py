@@ -59,7 +59,7 @@ from core.textile.populate import Textile
 from store.blobs import BlobStore
 from store.db import get_engine
 from store.ledger import MAX_UNIT_ATTEMPTS, TEXTILE_UNITS, new_lease_owner
-from store.models import JobState, TextileJob, TextileUnit, utcnow
+from store.models import TextileJob, TextileState, TextileUnit, utcnow
 from store.settings import Settings, get_settings
 from worker.app import app
 from worker.broker import TEXTILE_QUEUE, TEXTILE_TASK, send
@@ -220,8 +220,8 @@ def claim_unit(engine: Engine, blobs: BlobStore, job_id: str, index: int, owner:
             session.rollback()
             return None
         session.execute(
-            update(TextileJob).where(TextileJob.id == job_id, TextileJob.state == JobState.QUEUED)
-            .values(state=JobState.RUNNING, started_at=func.coalesce(TextileJob.started_at, now))
+            update(TextileJob).where(TextileJob.id == job_id, TextileJob.state == TextileState.QUEUED)
+            .values(state=TextileState.RUNNING, started_at=func.coalesce(TextileJob.started_at, now))
             .execution_options(synchronize_session=False)
         )
         session.commit()
@@ -258,16 +258,16 @@ def _finish_if_complete(engine: Engine, job_id: str) -> None:
     with Session(engine) as session:
         row = session.execute(select(TextileJob.units_done, TextileJob.n_units, TextileJob.state)
                               .where(TextileJob.id == job_id)).first()
-        if row is None or row[0] != row[1] or row[2] != JobState.RUNNING:
+        if row is None or row[0] != row[1] or row[2] != TextileState.RUNNING:
             return
         shas = session.scalars(select(TextileUnit.sha256).where(TextileUnit.job_id == job_id)
                                .order_by(TextileUnit.index)).all()
         etag = hashlib.sha256(" ".join([job_id, *shas]).encode()).hexdigest()[:32]
         session.execute(
             update(TextileJob)
-            .where(TextileJob.id == job_id, TextileJob.state == JobState.RUNNING,
+            .where(TextileJob.id == job_id, TextileJob.state == TextileState.RUNNING,
                    TextileJob.units_done == TextileJob.n_units)
-            .values(state=JobState.SUCCEEDED, finished_at=utcnow(), etag=etag,
+            .values(state=TextileState.SUCCEEDED, finished_at=utcnow(), etag=etag,
                     total_bytes=TextileJob.header_size + TextileJob.bytes_done)
             .execution_options(synchronize_session=False)
         )
@@ -276,7 +276,7 @@ def _finish_if_complete(engine: Engine, job_id: str) -> None:
 
 def _live():
     """The job is queued or running."""
-    return TextileJob.state.in_((JobState.QUEUED, JobState.RUNNING))
+    return TextileJob.state.in_((TextileState.QUEUED, TextileState.RUNNING))
 
 
 def _fail_job(engine: Engine, job_id: str, reason: str) -> bool:
@@ -284,7 +284,7 @@ def _fail_job(engine: Engine, job_id: str, reason: str) -> bool:
     with Session(engine) as session:
         failed = session.execute(
             update(TextileJob).where(TextileJob.id == job_id, _live())
-            .values(state=JobState.FAILED, reason=reason[:2000], finished_at=utcnow())
+            .values(state=TextileState.FAILED, reason=reason[:2000], finished_at=utcnow())
             .execution_options(synchronize_session=False)
         ).rowcount
         session.commit()
