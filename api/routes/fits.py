@@ -10,7 +10,6 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, File, Form, Query, Response, UploadFile
-from sqlalchemy import func, select
 
 from api.deps import BlobsDep, CurrentKey, SessionDep, SettingsDep
 from api.errors import ERROR_RESPONSES, ApiError
@@ -18,6 +17,7 @@ from api.schemas import JobOut, JobPage, Text, UploadOut
 from core.model import MAX_PLIES
 from store.fits import submit_fit
 from store.models import FitJob, JobState
+from store.pages import key_jobs
 from store.uploads import UploadLimits, UploadRefused
 
 __all__ = ["router", "job_out"]
@@ -94,12 +94,8 @@ def list_fits(
     limit: Annotated[int, Query(ge=1, le=200)] = 50,
     offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
 ) -> JobPage:
-    q = select(FitJob).where(FitJob.owner_id == key.id)
-    if state is not None:
-        q = q.where(FitJob.state == state)
-    total = session.scalar(select(func.count()).select_from(q.subquery()))
-    rows = session.scalars(q.order_by(FitJob.created_at.desc(), FitJob.id).limit(limit).offset(offset))
-    return JobPage(items=[job_out(j) for j in rows], total=total, limit=limit, offset=offset)
+    page = key_jobs(session, FitJob, key.id, state=state, limit=limit, offset=offset)
+    return JobPage(items=[job_out(j) for j in page.rows], total=page.total, limit=limit, offset=offset)
 
 
 @router.get("/fits/{job_id}", response_model=JobOut, summary="One of your fit jobs")

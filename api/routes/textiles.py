@@ -21,7 +21,7 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, File, Form, Header, Query, Response, UploadFile
 from fastapi.responses import StreamingResponse
 from pydantic import BaseModel, Field
-from sqlalchemy import func, select
+from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from api.deps import BlobsDep, CurrentKey, SessionDep, SettingsDep
@@ -31,6 +31,7 @@ from core.errors import FormatError
 from core.model import YarnParams
 from store.blobs import BlobStore, BlobTooLarge
 from store.models import TextileJob, TextileState, TextileUnit, Yarn, utcnow
+from store.pages import key_jobs
 
 __all__ = ["router", "textile_out", "TextileOut", "TextilePage"]
 
@@ -242,13 +243,9 @@ def list_textiles(
     limit: Annotated[int, Query(ge=1, le=200)] = 50,
     offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
 ) -> TextilePage:
-    q = select(TextileJob).where(TextileJob.owner_id == key.id)
-    if state is not None:
-        q = q.where(TextileJob.state == state)
-    total = session.scalar(select(func.count()).select_from(q.subquery()))
-    rows = session.scalars(q.order_by(TextileJob.created_at.desc(), TextileJob.id)
-                           .limit(limit).offset(offset))
-    return TextilePage(items=[textile_out(j) for j in rows], total=total, limit=limit, offset=offset)
+    page = key_jobs(session, TextileJob, key.id, state=state, limit=limit, offset=offset)
+    return TextilePage(items=[textile_out(j) for j in page.rows], total=page.total, limit=limit,
+                       offset=offset)
 
 
 def _own_job(session: Session, job_id: str, key) -> TextileJob:
