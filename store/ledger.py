@@ -15,6 +15,8 @@ its lease columns and its attempt limit, and offers one vocabulary:
   :class:`Heartbeat` does it from a thread while the work runs.
 * :meth:`Ledger.complete` / :meth:`Ledger.fail`: the holder ends the work;
   a worker that lost its lease changes nothing.
+* :meth:`Ledger.retry`: the holder's attempt failed: the row is queued again, or
+  fails once it has used all its attempts.
 * :meth:`Ledger.give_up`: a takeable row that has used all its attempts fails.
 * :meth:`Ledger.requeue`: back to queued, lease cleared, when a condition
   holds (``updated_at`` is then when its message was sent).
@@ -206,6 +208,26 @@ class Ledger:
     def _finish(self, bind, key, owner: str, state: str, values: dict) -> bool:
         return self._change(bind, key, (self.held_by(owner),),
                             {"state": state, self.expires_column: None, "updated_at": utcnow(), **values})
+
+    def retry(self, bind: Session | Engine, key: Hashable, owner: str, *, now: datetime | None = None,
+              **failed) -> str | None:
+        """After ``owner``'s attempt failed in a way another attempt may not: back to queued (lease
+        cleared) when the row has attempts left, else failed with ``failed`` values, in one
+        transaction.
+
+        Returns the row's new state (:attr:`queued`: the caller sends it again; :attr:`failed`:
+        out of attempts), or None when ``owner`` lost the lease (nothing changed).
+        """
+        if not isinstance(bind, Session):
+            with Session(bind) as session:
+                state = self.retry(session, key, owner, now=now, **failed)
+                session.commit()
+            return state
+        if self.requeue(bind, key, self.held_by(owner), self.attempts_left(), now=now):
+            return self.queued
+        if self._finish(bind, key, owner, self.failed, failed):
+            return self.failed
+        return None
 
     def exhausted(self, now: datetime):
         """Takeable but out of attempts."""

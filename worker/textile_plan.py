@@ -5,7 +5,7 @@ plan; its id goes to the textile queue as a planning task. A worker then
 (:func:`run_plan`):
 
 1. takes the job with a lease in one conditional ``UPDATE`` (``queued``, or
-   ``planning`` under an expired lease, fewer than :data:`MAX_PLAN_ATTEMPTS`
+   ``planning`` under an expired lease, fewer than :data:`~store.ledger.MAX_PLAN_ATTEMPTS`
    tries); the claim names the plan and header blobs this attempt writes and
    removes those a killed attempt left;
 2. reads the curves (BCC splines evaluated), applies the vertex and byte
@@ -38,7 +38,7 @@ from core.textile.parallel import default_jobs
 from core.textile.populate import Textile
 from store.blobs import BlobStore
 from store.db import get_engine
-from store.ledger import MAX_PLAN_ATTEMPTS, TEXTILE_PLANS, Heartbeat
+from store.ledger import TEXTILE_PLANS, Heartbeat
 from store.models import TextileJob, TextileUnit, utcnow
 from store.settings import Settings, get_settings
 from worker.app import app
@@ -48,7 +48,7 @@ from worker.ledger import new_lease_owner
 from worker.textile_tasks import JobPlan, enqueue_unit, header_bytes, keep_inputs, plan_job, run_textiles
 
 __all__ = ["run_plan", "claim_plan", "check_limits", "enqueue_plan", "sweep_plans", "textile_plan_task",
-           "MAX_PLAN_ATTEMPTS", "BYTES_PER_VERTEX"]
+           "BYTES_PER_VERTEX"]
 
 log = logging.getLogger(__name__)
 
@@ -159,7 +159,7 @@ def run_plan(job_id: str, settings: Settings | None = None, celery=None) -> str:
         return "failed"
     except Exception as exc:
         log.exception("planning textile job %s failed", job_id)
-        return _retry_or_fail(engine, job_id, owner, exc)
+        return _retry_or_fail(engine, job_id, owner, exc, celery)
     if not _record_plan(engine, job_id, owner, plan, len(header), total):
         _drop_unnamed(engine, blobs, job_id, keys)
         return "skipped"
@@ -179,15 +179,14 @@ def _drop_unnamed(engine: Engine, blobs: BlobStore, job_id: str, keys: tuple[str
             blobs.delete(key)
 
 
-def _retry_or_fail(engine: Engine, job_id: str, owner: str, exc: Exception) -> str:
-    with Session(engine) as session:
-        attempts = session.scalar(select(TextileJob.plan_attempts).where(TextileJob.id == job_id)) or 0
-    if attempts >= MAX_PLAN_ATTEMPTS:
-        _fail_plan(engine, job_id, owner, f"planning: internal error: {type(exc).__name__}: {exc}")
-        return "failed"
-    if TEXTILE_PLANS.requeue(engine, job_id, TEXTILE_PLANS.held_by(owner)):
-        enqueue_plan(job_id, countdown=2.0)
-    return "retry"
+def _retry_or_fail(engine: Engine, job_id: str, owner: str, exc: Exception, celery) -> str:
+    """After an internal error: plan the job again shortly, or fail it once it has used
+    :data:`~store.ledger.MAX_PLAN_ATTEMPTS` (:meth:`store.ledger.Ledger.retry`)."""
+    state = TEXTILE_PLANS.retry(engine, job_id, owner, plan_owner=None, finished_at=utcnow(),
+                                reason=f"planning: internal error: {type(exc).__name__}: {exc}"[:2000])
+    if state == TEXTILE_PLANS.queued:
+        enqueue_plan(job_id, celery, countdown=2.0)
+    return {TEXTILE_PLANS.queued: "retry", TEXTILE_PLANS.failed: "failed"}.get(state, "skipped")
 
 
 def enqueue_plan(job_id: str, celery=None, countdown: float | None = None) -> bool:

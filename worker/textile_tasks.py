@@ -58,17 +58,17 @@ from core.textile import Unit, load_centre_curves, make_textile, plan_textile, s
 from core.textile.populate import Textile
 from store.blobs import BlobStore
 from store.db import get_engine
-from store.ledger import MAX_UNIT_ATTEMPTS, TEXTILE_UNITS, new_lease_owner
+from store.ledger import TEXTILE_UNITS, new_lease_owner
 from store.models import TextileJob, TextileState, TextileUnit, utcnow
 from store.settings import Settings, get_settings
-from worker.app import app
+from worker.app import app, app_for
 from worker.broker import TEXTILE_QUEUE, TEXTILE_TASK, send
 from worker.dispatch import Sweeper, queue_size
 
 __all__ = ["JobPlan", "PlannedUnit", "plan_job", "run_textiles", "yarn_radius", "header_bytes", "unit_bytes",
            "keep_inputs",
            "claim_unit", "complete_unit", "run_unit", "enqueue_unit", "sweep", "textile_unit_task",
-           "MAX_UNIT_ATTEMPTS", "TRAILER_RUN"]
+           "TRAILER_RUN"]
 
 log = logging.getLogger(__name__)
 
@@ -279,14 +279,16 @@ def _live():
     return TextileJob.state.in_((TextileState.QUEUED, TextileState.RUNNING))
 
 
-def _fail_job(engine: Engine, job_id: str, reason: str) -> bool:
-    """Fail the job, if it is live, with ``reason``; True when it did."""
-    with Session(engine) as session:
-        failed = session.execute(
-            update(TextileJob).where(TextileJob.id == job_id, _live())
+def _fail_job(bind: Session | Engine, job_id: str, reason: str) -> bool:
+    """Fail the job, if it is live, with ``reason``; True when it did (in the session's transaction,
+    or committed on an engine)."""
+    stmt = (update(TextileJob).where(TextileJob.id == job_id, _live())
             .values(state=TextileState.FAILED, reason=reason[:2000], finished_at=utcnow())
-            .execution_options(synchronize_session=False)
-        ).rowcount
+            .execution_options(synchronize_session=False))
+    if isinstance(bind, Session):
+        return bind.execute(stmt).rowcount == 1
+    with Session(bind) as session:
+        failed = session.execute(stmt).rowcount
         session.commit()
     return failed == 1
 
@@ -303,7 +305,7 @@ def sweep(engine: Engine, celery=None, grace_s: float = 15.0, now: datetime | No
     (:meth:`store.ledger.Ledger.sweep`, over the units of live jobs); returns those sent.
 
     * ``running`` with an expired lease: back to ``queued`` and sent again (the job fails
-      once a unit has used :data:`MAX_UNIT_ATTEMPTS`);
+      once a unit has used :data:`~store.ledger.MAX_UNIT_ATTEMPTS`);
     * ``queued`` and last sent more than ``grace_s`` ago while the textile queue is empty,
       or more than 10 minutes ago whatever it holds: sent again.
     """
@@ -367,13 +369,7 @@ def run_unit(job_id: str, index: int, settings: Settings | None = None) -> str:
         return "failed"
     except Exception as exc:
         log.exception("textile unit %s/%d failed", job_id, index)
-        if _attempts(engine, job_id, index) >= MAX_UNIT_ATTEMPTS:
-            _fail_job(engine, job_id, f"work unit {index}: internal error: {type(exc).__name__}: {exc}")
-            return "failed"
-        if TEXTILE_UNITS.requeue(engine, (job_id, index),
-                                 TEXTILE_UNITS.held_by(owner)):  # back to the queue, tried again shortly
-            enqueue_unit(job_id, index, countdown=2.0)
-        return "retry"
+        return _retry_or_fail(engine, job_id, index, owner, exc, app_for(settings))
     if not complete_unit(engine, job_id, index, owner, blob, unit.stop - unit.start,
                          time.monotonic() - started):
         blobs.delete(blob[0])
@@ -381,10 +377,18 @@ def run_unit(job_id: str, index: int, settings: Settings | None = None) -> str:
     return "done"
 
 
-def _attempts(engine: Engine, job_id: str, index: int) -> int:
+def _retry_or_fail(engine: Engine, job_id: str, index: int, owner: str, exc: Exception, celery) -> str:
+    """After an internal error: run the unit again shortly, or fail it and its job once it has used
+    :data:`~store.ledger.MAX_UNIT_ATTEMPTS` (:meth:`store.ledger.Ledger.retry`)."""
+    reason = f"work unit {index}: internal error: {type(exc).__name__}: {exc}"
     with Session(engine) as session:
-        return session.scalar(select(TextileUnit.attempts).where(TextileUnit.job_id == job_id,
-                                                                 TextileUnit.index == index)) or 0
+        state = TEXTILE_UNITS.retry(session, (job_id, index), owner, lease_owner=None)
+        if state == TEXTILE_UNITS.failed:
+            _fail_job(session, job_id, reason)
+        session.commit()
+    if state == TEXTILE_UNITS.queued:
+        enqueue_unit(job_id, index, celery, countdown=2.0)
+    return {TEXTILE_UNITS.queued: "retry", TEXTILE_UNITS.failed: "failed"}.get(state, "skipped")
 
 
 @app.task(name=TEXTILE_TASK)

@@ -78,3 +78,22 @@ def test_a_row_out_of_attempts_is_given_up_and_not_claimed(engine):
     assert limited.give_up(engine, key, now=later, error="out of attempts")
     row = _row(engine, key)
     assert (row.state, row.error, row.lease_expires_at) == (PreviewState.FAILED, "out of attempts", None)
+
+
+def test_a_failed_attempt_is_retried_while_attempts_are_left_then_fails(engine):
+    limited = Ledger(Preview, ("cache_key",), queued=PreviewState.QUEUED, running=PreviewState.RENDERING,
+                     succeeded=PreviewState.READY, failed=PreviewState.FAILED, max_attempts=2)
+    key = _new(engine, "d" * 64)
+    assert limited.claim(engine, key, "w1", 30)
+    assert limited.retry(engine, key, "someone else", error="no") is None  # only the holder
+    assert _row(engine, key).state == PreviewState.RENDERING
+    assert limited.retry(engine, key, "w1", error="first") == PreviewState.QUEUED
+    row = _row(engine, key)
+    assert (row.state, row.lease_owner, row.lease_expires_at, row.error) == (PreviewState.QUEUED, None, None,
+                                                                             None)
+    assert limited.claim(engine, key, "w2", 30)
+    assert limited.retry(engine, key, "w2", error="second") == PreviewState.FAILED  # two attempts used
+    row = _row(engine, key)
+    assert (row.state, row.attempts, row.error, row.lease_expires_at) == (PreviewState.FAILED, 2, "second",
+                                                                          None)
+    assert not limited.claim(engine, key, "w3", 30)

@@ -1,0 +1,116 @@
+"""A textile job's ledger driven in this process (no worker process): the planning task and the
+unit task called directly on PostgreSQL and Redis, as a worker would call them.
+
+* An internal error (here: the job's files gone from the blob store) costs an attempt and
+  the work is sent again; once the ledger's attempt limit is used the unit (or the plan)
+  and its job fail, naming the error.
+"""
+
+from __future__ import annotations
+
+import pytest
+from fastapi.testclient import TestClient
+from sqlalchemy.orm import Session
+from workerproc import chain_knit
+
+from store.blobs import BlobStore
+from store.db import make_engine
+from store.ledger import MAX_PLAN_ATTEMPTS, MAX_UNIT_ATTEMPTS
+from store.migrate import upgrade
+from store.models import TextileJob, TextileUnit
+from store.settings import Settings
+
+pytestmark = [pytest.mark.service]
+
+
+@pytest.fixture(scope="module")
+def settings(pg_schema_url, redis_url, tmp_path_factory) -> Settings:
+    upgrade(pg_schema_url)
+    return Settings(home=tmp_path_factory.mktemp("home"), database_url=pg_schema_url, broker_url=redis_url,
+                    rate_limit_per_minute=0, textile_unit_vertices=40_000, textile_plan_jobs=1)
+
+
+@pytest.fixture(scope="module")
+def api(settings):
+    from api.main import create_app
+
+    with TestClient(create_app(settings)) as c:
+        yield c
+
+
+@pytest.fixture(scope="module")
+def key(settings) -> str:
+    from api.keys import new_secret
+    from store.db import session_scope
+    from store.models import ApiKey
+
+    secret, prefix, digest = new_secret()
+    engine = make_engine(settings.database_url)
+    with session_scope(engine) as s:
+        s.add(ApiKey(name="textile-ledger", key_hash=digest, prefix=prefix))
+    engine.dispose()
+    return secret
+
+
+@pytest.fixture(scope="module")
+def engine(settings):
+    eng = make_engine(settings.database_url)
+    yield eng
+    eng.dispose()
+
+
+def post(api, key, curves: bytes, **form) -> str:
+    data = {"yarn": "preset-cotton1", **{k: str(v) for k, v in form.items()}}
+    r = api.post("/textiles", headers={"X-API-Key": key}, files={"curves": ("chain.bcc", curves)}, data=data)
+    assert r.status_code == 202, r.text
+    return r.json()["id"]
+
+
+def job_row(engine, job_id: str) -> TextileJob:
+    with Session(engine, expire_on_commit=False) as s:
+        return s.get(TextileJob, job_id)
+
+
+def unit_row(engine, job_id: str, index: int) -> TextileUnit:
+    with Session(engine, expire_on_commit=False) as s:
+        return s.get(TextileUnit, (job_id, index))
+
+
+def plan(settings, job_id: str) -> str:
+    from worker.app import app_for
+    from worker.textile_plan import run_plan
+
+    return run_plan(job_id, settings, app_for(settings))
+
+
+def test_a_unit_failing_inside_is_retried_up_to_the_ledgers_limit_then_fails_its_job(api, key, engine,
+                                                                                    settings):
+    from worker.textile_tasks import keep_inputs, run_unit
+
+    job_id = post(api, key, chain_knit(2), spacing=0.05)
+    assert plan(settings, job_id) == "planned"
+    keep_inputs("another job", [], {})  # this process forgets the job's inputs: the unit reads them
+    BlobStore(settings.blob_dir).path(job_row(engine, job_id).plan_blob).unlink()
+    outcomes = [run_unit(job_id, 0, settings) for _ in range(MAX_UNIT_ATTEMPTS)]
+    assert outcomes == ["retry"] * (MAX_UNIT_ATTEMPTS - 1) + ["failed"]
+    unit = unit_row(engine, job_id, 0)
+    assert (unit.state, unit.attempts, unit.lease_owner, unit.lease_expires_at) == (
+        "failed", MAX_UNIT_ATTEMPTS, None, None)
+    job = job_row(engine, job_id)
+    assert job.state == "failed" and job.finished_at is not None
+    assert job.reason.startswith("work unit 0: internal error: FileNotFoundError"), job.reason
+    assert run_unit(job_id, 0, settings) == "skipped"  # nothing more is tried
+    assert api.delete(f"/textiles/{job_id}", headers={"X-API-Key": key}).status_code == 204
+
+
+def test_a_plan_failing_inside_is_retried_up_to_the_ledgers_limit_then_fails(api, key, engine, settings):
+    job_id = post(api, key, chain_knit(2), spacing=0.05)
+    BlobStore(settings.blob_dir).path(job_row(engine, job_id).upload_blob).unlink()
+    outcomes = [plan(settings, job_id) for _ in range(MAX_PLAN_ATTEMPTS)]
+    assert outcomes == ["retry"] * (MAX_PLAN_ATTEMPTS - 1) + ["failed"]
+    job = job_row(engine, job_id)
+    assert (job.state, job.plan_attempts, job.plan_owner, job.plan_expires_at) == (
+        "failed", MAX_PLAN_ATTEMPTS, None, None)
+    assert job.reason.startswith("planning: internal error: FileNotFoundError"), job.reason
+    assert plan(settings, job_id) == "skipped"
+    assert api.delete(f"/textiles/{job_id}", headers={"X-API-Key": key}).status_code == 204
