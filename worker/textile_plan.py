@@ -6,15 +6,16 @@ plan; its id goes to the textile queue as a planning task. A worker then
 
 1. takes the job with a lease in one conditional ``UPDATE`` (``queued``, or
    ``planning`` under an expired lease, fewer than :data:`~store.ledger.MAX_PLAN_ATTEMPTS`
-   tries); the claim names the plan and header blobs this attempt writes and
-   removes those a killed attempt left;
+   tries; :func:`store.textiles.claim_plan`); the claim names the plan and
+   header blobs this attempt writes and removes those a killed attempt left;
 2. reads the curves (BCC splines evaluated), applies the vertex and byte
    limits (:func:`check_limits`: the generator's bound before planning, the
    exact size of BCC and PLY after), plans every fiber
    (:func:`worker.textile_tasks.plan_job`) and writes the plan and the header,
    renewing its lease meanwhile;
 3. in one transaction guarded by its lease, records the plan on the job, adds
-   the unit rows and moves the job to ``running``; then sends the units.
+   the unit rows and moves the job to ``running`` (:func:`store.textiles.record_plan`);
+   then sends the units.
 
 A textile over a limit, or curves the generator refuses, fail the job with
 the reason. :func:`sweep_plans` (every worker, every ``sweep_interval_s``)
@@ -28,7 +29,7 @@ import logging
 from datetime import datetime
 
 from celery.signals import worker_ready, worker_shutdown
-from sqlalchemy import Engine, func, select
+from sqlalchemy import Engine, select
 from sqlalchemy.orm import Session
 
 from core.errors import YarnfitError
@@ -39,15 +40,16 @@ from core.textile.populate import Textile
 from store.blobs import BlobStore
 from store.db import get_engine
 from store.ledger import TEXTILE_PLANS, Heartbeat
-from store.models import TextileJob, TextileUnit, utcnow
+from store.models import TextileJob, utcnow
 from store.settings import Settings, get_settings
+from store.textiles import claim_plan, fail_plan, record_plan, retry_plan
 from worker.app import app
 from worker.broker import TEXTILE_PLAN_TASK, TEXTILE_QUEUE, send
 from worker.dispatch import Sweeper, queue_size
 from worker.ledger import new_lease_owner
-from worker.textile_tasks import JobPlan, enqueue_unit, header_bytes, keep_inputs, plan_job, run_textiles
+from worker.textile_tasks import enqueue_unit, header_bytes, keep_inputs, plan_job, run_textiles
 
-__all__ = ["run_plan", "claim_plan", "check_limits", "enqueue_plan", "sweep_plans", "textile_plan_task",
+__all__ = ["run_plan", "check_limits", "enqueue_plan", "sweep_plans", "textile_plan_task",
            "BYTES_PER_VERTEX"]
 
 log = logging.getLogger(__name__)
@@ -81,49 +83,6 @@ def check_limits(textiles: list[Textile], fmt: str, settings: Settings) -> None:
                             "or choose bcc")
 
 
-def claim_plan(engine: Engine, blobs: BlobStore, job_id: str, owner: str,
-               lease_seconds: float) -> tuple[str, str] | None:
-    """Take job ``job_id`` to plan it; returns the keys of the plan and header blobs this attempt
-    writes, or None when the job is planned, held by a live planner, out of attempts, or gone.
-    The blobs a previous attempt was writing (its worker died) are removed."""
-    now = utcnow()
-    keys = BlobStore.new_key(), BlobStore.new_key()
-    with Session(engine) as session:
-        previous = session.execute(select(TextileJob.plan_blob, TextileJob.header_blob)
-                                   .where(TextileJob.id == job_id)).first()
-        if previous is None or not TEXTILE_PLANS.claim(
-                session, job_id, owner, lease_seconds, now=now, where=(TextileJob.plan_blob == previous[0],),
-                plan_blob=keys[0], header_blob=keys[1], started_at=func.coalesce(TextileJob.started_at, now)):
-            return None
-        session.commit()
-    for key in previous:
-        if key:
-            blobs.delete(key)
-    return keys
-
-
-def _record_plan(engine: Engine, job_id: str, owner: str, plan: JobPlan, header_size: int,
-                 total: int | None) -> bool:
-    """Record ``owner``'s plan on the job and add its units, in one transaction; False (nothing
-    written) when ``owner`` lost the lease."""
-    now = utcnow()
-    with Session(engine) as session:
-        if not TEXTILE_PLANS.complete(session, job_id, owner, plan_owner=None, header_size=header_size,
-                                      n_fibers=len(plan.counts), n_vertices=plan.n_vertices,
-                                      n_units=len(plan.units), total_bytes=total):
-            session.rollback()
-            return False
-        session.add_all([TextileUnit(job_id=job_id, index=i, run=u.run, spec=u.spec, start=u.start,
-                                     stop=u.stop, updated_at=now) for i, u in enumerate(plan.units)])
-        session.commit()
-    return True
-
-
-def _fail_plan(engine: Engine, job_id: str, owner: str, reason: str) -> None:
-    """Fail the job with ``reason`` while ``owner`` plans it."""
-    TEXTILE_PLANS.fail(engine, job_id, owner, reason=reason[:2000], finished_at=utcnow(), plan_owner=None)
-
-
 def run_plan(job_id: str, settings: Settings | None = None, celery=None) -> str:
     """Plan job ``job_id`` and send its units; returns ``planned``, ``failed``, ``retry`` or
     ``skipped`` (planned already, held by another worker, or gone)."""
@@ -154,13 +113,14 @@ def run_plan(job_id: str, settings: Settings | None = None, celery=None) -> str:
             blobs.put([plan.arrays_npz()], key=keys[0])
             blobs.put([header], key=keys[1])
     except YarnfitError as exc:
-        _fail_plan(engine, job_id, owner, f"planning: {exc}")
+        fail_plan(engine, job_id, owner, f"planning: {exc}")
         log.info("textile job %s failed in planning: %s", job_id, exc)
         return "failed"
     except Exception as exc:
         log.exception("planning textile job %s failed", job_id)
         return _retry_or_fail(engine, job_id, owner, exc, celery)
-    if not _record_plan(engine, job_id, owner, plan, len(header), total):
+    if not record_plan(engine, job_id, owner, plan.units, n_fibers=len(plan.counts),
+                       n_vertices=plan.n_vertices, header_size=len(header), total_bytes=total):
         _drop_unnamed(engine, blobs, job_id, keys)
         return "skipped"
     keep_inputs(job_id, textiles, plan.arrays)
@@ -181,9 +141,8 @@ def _drop_unnamed(engine: Engine, blobs: BlobStore, job_id: str, keys: tuple[str
 
 def _retry_or_fail(engine: Engine, job_id: str, owner: str, exc: Exception, celery) -> str:
     """After an internal error: plan the job again shortly, or fail it once it has used
-    :data:`~store.ledger.MAX_PLAN_ATTEMPTS` (:meth:`store.ledger.Ledger.retry`)."""
-    state = TEXTILE_PLANS.retry(engine, job_id, owner, plan_owner=None, finished_at=utcnow(),
-                                reason=f"planning: internal error: {type(exc).__name__}: {exc}"[:2000])
+    :data:`~store.ledger.MAX_PLAN_ATTEMPTS` (:func:`store.textiles.retry_plan`)."""
+    state = retry_plan(engine, job_id, owner, f"planning: internal error: {type(exc).__name__}: {exc}")
     if state == TEXTILE_PLANS.queued:
         enqueue_plan(job_id, celery, countdown=2.0)
     return {TEXTILE_PLANS.queued: "retry", TEXTILE_PLANS.failed: "failed"}.get(state, "skipped")

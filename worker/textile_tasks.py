@@ -20,12 +20,13 @@ for BCC and the other text formats). USD files are written whole, so textile
 jobs write the other formats.
 
 The ``textile_units`` rows are the ledger (:data:`store.ledger.TEXTILE_UNITS`),
-as ``fit_jobs`` rows are for fits; the queue carries ``(job id, unit index)`` only:
+as ``fit_jobs`` rows are for fits; the queue carries ``(job id, unit index)`` only.
+The job's row is changed through :mod:`store.textiles`.
 
-* :func:`claim_unit` takes a unit with a lease (queued, or running under an
-  expired lease), so of two workers holding the
-  same message exactly one computes it; the claim names the blob the attempt
-  will write and removes the one a killed attempt left;
+* :func:`claim_unit` takes a unit of a ``running`` job with a lease (queued,
+  or running under an expired lease), so of two workers holding the same
+  message exactly one computes it; the claim names the blob the attempt will
+  write and removes the one a killed attempt left;
 * :func:`complete_unit` records the unit's blob and counts it on the job in
   one transaction guarded by the lease owner: a unit's output is written
   once, and a worker that lost its lease deletes its blob;
@@ -36,7 +37,6 @@ as ``fit_jobs`` rows are for fits; the queue carries ``(job id, unit index)`` on
 
 from __future__ import annotations
 
-import hashlib
 import io
 import logging
 import time
@@ -46,7 +46,7 @@ from datetime import datetime
 
 import numpy as np
 from celery.signals import worker_ready, worker_shutdown
-from sqlalchemy import Engine, func, select, update
+from sqlalchemy import Engine, select
 from sqlalchemy.orm import Session
 
 from core.curves import Curves
@@ -59,8 +59,9 @@ from core.textile.populate import Textile
 from store.blobs import BlobStore
 from store.db import get_engine
 from store.ledger import TEXTILE_UNITS, new_lease_owner
-from store.models import TextileJob, TextileState, TextileUnit, utcnow
+from store.models import TextileJob, TextileUnit
 from store.settings import Settings, get_settings
+from store.textiles import count_unit, fail_job, finish_if_complete, running_jobs
 from worker.app import app, app_for
 from worker.broker import TEXTILE_QUEUE, TEXTILE_TASK, send
 from worker.dispatch import Sweeper, queue_size
@@ -206,24 +207,19 @@ def claim_unit(engine: Engine, blobs: BlobStore, job_id: str, index: int, owner:
                lease_seconds: float) -> str | None:
     """Take unit ``index`` of job ``job_id`` for ``owner``; returns the key of the blob this attempt
     writes, or None when the unit is done, held by a live worker, out of attempts, or its job is
-    finished or gone. The blob a previous attempt was writing (its worker died) is removed."""
-    now = utcnow()
+    not running (finished, or gone). The blob a previous attempt was writing (its worker died) is
+    removed."""
     key = BlobStore.new_key()
     with Session(engine) as session:
         previous = session.scalar(select(TextileUnit.attempt_blob).where(TextileUnit.job_id == job_id,
                                                                          TextileUnit.index == index))
-        live = select(TextileJob.id).where(TextileJob.id == job_id, _live()).scalar_subquery()
         same_attempt = (TextileUnit.attempt_blob.is_(None) if previous is None
                         else TextileUnit.attempt_blob == previous)
-        if not TEXTILE_UNITS.claim(session, (job_id, index), owner, lease_seconds, now=now,
-                                   where=(TextileUnit.job_id == live, same_attempt), attempt_blob=key):
+        if not TEXTILE_UNITS.claim(session, (job_id, index), owner, lease_seconds,
+                                   where=(TextileUnit.job_id.in_(running_jobs()), same_attempt),
+                                   attempt_blob=key):
             session.rollback()
             return None
-        session.execute(
-            update(TextileJob).where(TextileJob.id == job_id, TextileJob.state == TextileState.QUEUED)
-            .values(state=TextileState.RUNNING, started_at=func.coalesce(TextileJob.started_at, now))
-            .execution_options(synchronize_session=False)
-        )
         session.commit()
     if previous is not None:
         blobs.delete(previous)
@@ -243,54 +239,10 @@ def complete_unit(engine: Engine, job_id: str, index: int, owner: str, blob: tup
                                       seconds=seconds, lease_owner=None):
             session.rollback()
             return False
-        session.execute(
-            update(TextileJob).where(TextileJob.id == job_id)
-            .values(units_done=TextileJob.units_done + 1, vertices_done=TextileJob.vertices_done + vertices,
-                    bytes_done=TextileJob.bytes_done + size)
-            .execution_options(synchronize_session=False)
-        )
+        count_unit(session, job_id, vertices, size)
         session.commit()
-    _finish_if_complete(engine, job_id)
+    finish_if_complete(engine, job_id)
     return True
-
-
-def _finish_if_complete(engine: Engine, job_id: str) -> None:
-    with Session(engine) as session:
-        row = session.execute(select(TextileJob.units_done, TextileJob.n_units, TextileJob.state)
-                              .where(TextileJob.id == job_id)).first()
-        if row is None or row[0] != row[1] or row[2] != TextileState.RUNNING:
-            return
-        shas = session.scalars(select(TextileUnit.sha256).where(TextileUnit.job_id == job_id)
-                               .order_by(TextileUnit.index)).all()
-        etag = hashlib.sha256(" ".join([job_id, *shas]).encode()).hexdigest()[:32]
-        session.execute(
-            update(TextileJob)
-            .where(TextileJob.id == job_id, TextileJob.state == TextileState.RUNNING,
-                   TextileJob.units_done == TextileJob.n_units)
-            .values(state=TextileState.SUCCEEDED, finished_at=utcnow(), etag=etag,
-                    total_bytes=TextileJob.header_size + TextileJob.bytes_done)
-            .execution_options(synchronize_session=False)
-        )
-        session.commit()
-
-
-def _live():
-    """The job is queued or running."""
-    return TextileJob.state.in_((TextileState.QUEUED, TextileState.RUNNING))
-
-
-def _fail_job(bind: Session | Engine, job_id: str, reason: str) -> bool:
-    """Fail the job, if it is live, with ``reason``; True when it did (in the session's transaction,
-    or committed on an engine)."""
-    stmt = (update(TextileJob).where(TextileJob.id == job_id, _live())
-            .values(state=TextileState.FAILED, reason=reason[:2000], finished_at=utcnow())
-            .execution_options(synchronize_session=False))
-    if isinstance(bind, Session):
-        return bind.execute(stmt).rowcount == 1
-    with Session(bind) as session:
-        failed = session.execute(stmt).rowcount
-        session.commit()
-    return failed == 1
 
 
 def enqueue_unit(job_id: str, index: int, celery=None, countdown: float | None = None) -> bool:
@@ -310,13 +262,13 @@ def sweep(engine: Engine, celery=None, grace_s: float = 15.0, now: datetime | No
       or more than 10 minutes ago whatever it holds: sent again.
     """
     def give_up(key, attempts: int) -> bool:
-        return _fail_job(engine, key[0], f"gave up on work unit {key[1]} after {attempts} attempts: "
+        return fail_job(engine, key[0], f"gave up on work unit {key[1]} after {attempts} attempts: "
                                          "the workers running it stopped")
 
     result = TEXTILE_UNITS.sweep(
         engine, send=lambda key: enqueue_unit(*key, celery),
         queue_empty=lambda: queue_size(celery or app, queue=TEXTILE_QUEUE) == 0, give_up=give_up,
-        grace_s=grace_s, now=now, where=(TextileUnit.job_id.in_(select(TextileJob.id).where(_live())),))
+        grace_s=grace_s, now=now, where=(TextileUnit.job_id.in_(running_jobs()),))
     return result.expired + result.lost
 
 
@@ -364,7 +316,7 @@ def run_unit(job_id: str, index: int, settings: Settings | None = None) -> str:
         textiles, arrays = _job_inputs(job, blobs)
         blob = blobs.put(unit_bytes(job.format, arrays, textiles, unit), key=key)
     except YarnfitError as exc:
-        _fail_job(engine, job_id, f"work unit {index}: {exc}")
+        fail_job(engine, job_id, f"work unit {index}: {exc}")
         log.info("textile job %s failed at unit %d: %s", job_id, index, exc)
         return "failed"
     except Exception as exc:
@@ -384,7 +336,7 @@ def _retry_or_fail(engine: Engine, job_id: str, index: int, owner: str, exc: Exc
     with Session(engine) as session:
         state = TEXTILE_UNITS.retry(session, (job_id, index), owner, lease_owner=None)
         if state == TEXTILE_UNITS.failed:
-            _fail_job(session, job_id, reason)
+            fail_job(session, job_id, reason)
         session.commit()
     if state == TEXTILE_UNITS.queued:
         enqueue_unit(job_id, index, celery, countdown=2.0)

@@ -21,7 +21,6 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, File, Form, Header, Query, Response, UploadFile
 from fastapi.responses import StreamingResponse
 from pydantic import BaseModel, Field
-from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from api.deps import BlobsDep, CurrentKey, SessionDep, SettingsDep
@@ -30,8 +29,9 @@ from core import export, formats
 from core.errors import FormatError
 from core.model import YarnParams
 from store.blobs import BlobStore, BlobTooLarge
-from store.models import TextileJob, TextileState, TextileUnit, Yarn, utcnow
+from store.models import TextileJob, TextileState, Yarn, utcnow
 from store.pages import key_jobs
+from store.textiles import delete_job, new_job
 
 __all__ = ["router", "textile_out", "TextileOut", "TextilePage"]
 
@@ -199,19 +199,14 @@ def create_textile(
     try:
         n = _checked_curve_count(blobs, upload_key, name, settings)
         runs = _runs(session, _curve_yarns(n, yarn, yarns), seed, scale, yarn_radius)
-        job = TextileJob(owner_id=key.id, format=format, options={"spacing": spacing, "perturb": perturb,
-                                                                   "runs": runs},
-                         upload_name=name, upload_blob=upload_key, upload_size=size, upload_sha256=digest,
-                         plan_blob="", header_blob="", header_size=0, n_curves=n, n_fibers=0, n_vertices=0,
-                         n_units=0)
-        session.add(job)
-        session.commit()
+        job = new_job(session, owner_id=key.id, fmt=format, options={"spacing": spacing, "perturb": perturb,
+                                                                      "runs": runs},
+                      upload=(name, upload_key, size, digest), n_curves=n)
     except BaseException:
         blobs.delete(upload_key)
         raise
     from worker.app import app_for
 
-    session.refresh(job)
     out = textile_out(job)  # as queued: a worker may take it at once
     enqueue_plan(job.id, app_for(settings))
     response.headers["Location"] = f"/textiles/{job.id}"
@@ -319,9 +314,9 @@ def get_textile_geometry(
     if_none_match: Annotated[str | None, Header()] = None,
 ) -> Response:
     job = _own_job(session, job_id, key)
-    if job.state != "succeeded":
+    if job.state != TextileState.SUCCEEDED:
         detail = (f": {job.reason}" if job.reason else f" ({job.units_done} of {job.n_units} units done)"
-                  if job.state == "running" else "")
+                  if job.state == TextileState.RUNNING else "")
         raise ApiError(409, "not_ready", f"textile job {job.id} is {job.state}{detail}")
     parts = [(job.header_blob, job.header_size)] + [(u.blob_key, u.size) for u in job.units]
     total, etag = job.total_bytes, f'"{job.etag}"'
@@ -346,12 +341,5 @@ def get_textile_geometry(
 
 @router.delete("/textiles/{job_id}", status_code=204, summary="Delete a textile job and its files")
 def delete_textile(job_id: str, session: SessionDep, blobs: BlobsDep, key: CurrentKey) -> Response:
-    job = _own_job(session, job_id, key)
-    keys = [k for k in (job.upload_blob, job.plan_blob, job.header_blob) if k]
-    keys += session.scalars(select(TextileUnit.attempt_blob).where(TextileUnit.job_id == job.id,
-                                                                   TextileUnit.attempt_blob.is_not(None))).all()
-    session.delete(job)
-    session.commit()
-    for k in keys:
-        blobs.delete(k)
+    delete_job(session, blobs, _own_job(session, job_id, key))
     return Response(status_code=204)

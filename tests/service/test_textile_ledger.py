@@ -114,3 +114,4 @@ def test_a_plan_failing_inside_is_retried_up_to_the_ledgers_limit_then_fails(api
     assert job.reason.startswith("planning: internal error: FileNotFoundError"), job.reason
     assert plan(settings, job_id) == "skipped"
     assert api.delete(f"/textiles/{job_id}", headers={"X-API-Key": key}).status_code == 204
+
