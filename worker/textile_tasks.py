@@ -26,7 +26,9 @@ The job's row is changed through :mod:`store.textiles`.
 * :func:`claim_unit` takes a unit of a ``running`` job with a lease (queued,
   or running under an expired lease), so of two workers holding the same
   message exactly one computes it; the claim names the blob the attempt will
-  write and removes the one a killed attempt left;
+  write and removes the one a killed attempt left; :func:`run_unit` renews
+  the lease while it computes (:class:`store.ledger.Heartbeat`), so a slow
+  unit is not taken over while its worker lives;
 * :func:`complete_unit` records the unit's blob and counts it on the job in
   one transaction guarded by the lease owner: a unit's output is written
   once, and a worker that lost its lease deletes its blob;
@@ -58,7 +60,7 @@ from core.textile import Unit, load_centre_curves, make_textile, plan_textile, s
 from core.textile.populate import Textile
 from store.blobs import BlobStore
 from store.db import get_engine
-from store.ledger import TEXTILE_UNITS, new_lease_owner
+from store.ledger import TEXTILE_UNITS, Heartbeat, new_lease_owner
 from store.models import TextileJob, TextileUnit
 from store.settings import Settings, get_settings
 from store.textiles import count_unit, fail_job, finish_if_complete, running_jobs
@@ -313,8 +315,9 @@ def run_unit(job_id: str, index: int, settings: Settings | None = None) -> str:
             if job is None or unit is None:
                 return "skipped"
             session.expunge_all()
-        textiles, arrays = _job_inputs(job, blobs)
-        blob = blobs.put(unit_bytes(job.format, arrays, textiles, unit), key=key)
+        with Heartbeat(engine, TEXTILE_UNITS, (job_id, index), owner, settings.lease_seconds):
+            textiles, arrays = _job_inputs(job, blobs)
+            blob = blobs.put(unit_bytes(job.format, arrays, textiles, unit), key=key)
     except YarnfitError as exc:
         fail_job(engine, job_id, f"work unit {index}: {exc}")
         log.info("textile job %s failed at unit %d: %s", job_id, index, exc)

@@ -4,9 +4,14 @@ unit task called directly on PostgreSQL and Redis, as a worker would call them.
 * An internal error (here: the job's files gone from the blob store) costs an attempt and
   the work is sent again; once the ledger's attempt limit is used the unit (or the plan)
   and its job fail, naming the error.
+* A unit that runs longer than its lease keeps it (its worker renews it): sweeps running
+  all the while take nothing, and it is done in one attempt.
 """
 
 from __future__ import annotations
+
+import threading
+import time
 
 import pytest
 from fastapi.testclient import TestClient
@@ -21,6 +26,8 @@ from store.models import TextileJob, TextileUnit
 from store.settings import Settings
 
 pytestmark = [pytest.mark.service]
+
+LEASE_S = 1  # the shortest lease: renewed every quarter second
 
 
 @pytest.fixture(scope="module")
@@ -115,3 +122,33 @@ def test_a_plan_failing_inside_is_retried_up_to_the_ledgers_limit_then_fails(api
     assert plan(settings, job_id) == "skipped"
     assert api.delete(f"/textiles/{job_id}", headers={"X-API-Key": key}).status_code == 204
 
+
+def test_a_unit_running_longer_than_its_lease_is_not_taken_by_a_sweep(api, key, engine, settings):
+    from worker.app import app_for
+    from worker.textile_plan import run_plan
+    from worker.textile_tasks import run_unit, sweep
+
+    celery = app_for(settings)
+    slow = settings.model_copy(update={"lease_seconds": LEASE_S, "textile_unit_vertices": 10**9})
+    # one unit of the whole textile in txt (formatting is the slow part): 3.5 M vertices, then 6.9 M
+    # if the machine computed the first within twice the lease
+    for spacing in (0.001, 0.0005):
+        job_id = post(api, key, chain_knit(8), spacing=spacing, format="txt")
+        assert run_plan(job_id, slow, celery) == "planned"
+        outcome, taken = [], []
+        worker = threading.Thread(target=lambda job_id=job_id, outcome=outcome: outcome.append(
+            run_unit(job_id, 0, slow)))
+        worker.start()
+        while worker.is_alive():
+            taken += sweep(engine, celery, grace_s=3600)  # the lease, if expired, is taken here
+            time.sleep(0.1)
+        worker.join()
+        unit = unit_row(engine, job_id, 0)
+        assert outcome == ["done"] and taken == [], (outcome, taken)
+        assert (unit.state, unit.attempts) == ("done", 1)
+        assert api.delete(f"/textiles/{job_id}", headers={"X-API-Key": key}).status_code == 204
+        print(f"\n{unit.stop - unit.start} vertices in {unit.seconds:.1f} s under a lease of {LEASE_S} s")
+        if unit.seconds > 2 * LEASE_S:
+            break
+    else:
+        pytest.fail(f"the unit always took less than twice the lease of {LEASE_S} s")
