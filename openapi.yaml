@@ -1154,11 +1154,13 @@ paths:
                 $ref: '#/components/schemas/ErrorBody'
           description: Not Found
         '413':
+          description: 'over a limit: the upload''s bytes or curves, or surely the fiber vertices or the
+            file''s bytes (counted from below, from the control points; the planner applies the exact
+            limits); the message names the count and the limit'
           content:
             application/json:
               schema:
                 $ref: '#/components/schemas/ErrorBody'
-          description: Request Entity Too Large
         '422':
           content:
             application/json:

@@ -26,10 +26,11 @@ from typing import Annotated
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 __all__ = ["Normal", "YarnParams", "Sample", "json_schema", "flyaway_bound_problem", "MAX_PLIES",
-           "MAX_FIBERS_PER_PLY"]
+           "MAX_FIBERS_PER_PLY", "MAX_SAMPLE_LENGTH"]
 
 MAX_PLIES = 16
 MAX_FIBERS_PER_PLY = 5000
+MAX_SAMPLE_LENGTH = 1e5  # cm: the longest straight sample
 MAX_RADIUS = 10.0  # cm; a yarn thicker than 20 cm is not a yarn
 MIN_PITCH = 1e-4  # cm per turn; below this the helix is a blur of vertices
 MAX_PITCH = 1e6
@@ -262,7 +263,7 @@ class Sample(BaseModel):
 
     model_config = _STRICT
 
-    length: float = Field(gt=0.0, le=1e5, description="Sample length along z, cm.")
+    length: float = Field(gt=0.0, le=MAX_SAMPLE_LENGTH, description="Sample length along z, cm.")
     spacing: float = Field(default=0.01, gt=1e-5, le=10.0, description="Vertex spacing along z.")
 
     @property

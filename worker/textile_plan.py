@@ -28,13 +28,17 @@ from __future__ import annotations
 import logging
 from datetime import datetime
 
+import numpy as np
 from celery.signals import worker_ready, worker_shutdown
 from sqlalchemy import Engine, select
 from sqlalchemy.orm import Session
 
+from core.curves import Curves
 from core.errors import YarnfitError
 from core.generate import vertex_bound
+from core.model import MAX_SAMPLE_LENGTH, Sample, YarnParams
 from core.textile import load_centre_curves
+from core.textile.curves import length_lower_bounds
 from core.textile.parallel import default_jobs
 from core.textile.populate import Textile
 from store.blobs import BlobStore
@@ -49,8 +53,8 @@ from worker.dispatch import Sweeper, queue_size
 from worker.ledger import new_lease_owner
 from worker.textile_tasks import enqueue_unit, header_bytes, keep_inputs, plan_job, run_textiles
 
-__all__ = ["run_plan", "check_limits", "enqueue_plan", "sweep_plans", "textile_plan_task",
-           "BYTES_PER_VERTEX"]
+__all__ = ["run_plan", "check_limits", "textile_bound", "upload_estimate", "LimitExceeded", "enqueue_plan",
+           "sweep_plans", "textile_plan_task", "BYTES_PER_VERTEX"]
 
 log = logging.getLogger(__name__)
 
@@ -64,23 +68,74 @@ class LimitExceeded(YarnfitError):
     """The textile is over one of the service's limits."""
 
 
-def check_limits(textiles: list[Textile], fmt: str, settings: Settings) -> None:
-    """Refuse a textile whose generator bound on the vertices (and the bytes of ``fmt`` at that
-    bound) exceeds the settings' limits, before anything is planned.
+def check_limits(vertices: int, fmt: str, settings: Settings, how: str = "up to") -> None:
+    """Refuse a textile of ``vertices`` fiber vertices when they, or the bytes of ``fmt`` at that
+    count, exceed the settings' limits.
+
+    Parameters
+    ----------
+    vertices : int
+        The generator's bound (:func:`textile_bound`, before planning) or the upload's estimate
+        from below (:func:`upload_estimate`, at ``POST /textiles``).
+    fmt : str
+        The file's format.
+    settings : Settings
+        The limits.
+    how : str
+        What ``vertices`` is, in the message: ``up to`` (a bound) or ``at least`` (an estimate).
 
     Raises
     ------
     LimitExceeded
         Naming the count and the limit.
     """
-    bound = sum(vertex_bound(t.params, t.sample(c)) for t in textiles for c in range(len(t)))
-    if bound > settings.max_textile_vertices:
-        raise LimitExceeded(f"the textile would have up to {bound} fiber vertices, more than the limit of "
+    if vertices > settings.max_textile_vertices:
+        raise LimitExceeded(f"the textile would have {how} {vertices} fiber vertices, more than the limit of "
                             f"{settings.max_textile_vertices}; coarsen the spacing or send fewer curves")
-    if bound * BYTES_PER_VERTEX[fmt] > settings.max_textile_bytes:
-        raise LimitExceeded(f"the {fmt} file of up to {bound} vertices could exceed the limit of "
+    if vertices * BYTES_PER_VERTEX[fmt] > settings.max_textile_bytes:
+        raise LimitExceeded(f"the {fmt} file of {how} {vertices} vertices could exceed the limit of "
                             f"{settings.max_textile_bytes} bytes; coarsen the spacing, send fewer curves "
                             "or choose bcc")
+
+
+def textile_bound(textiles: list[Textile]) -> int:
+    """The generator's bound on the fiber vertices of the run textiles (:func:`core.generate.vertex_bound`
+    of every curve's straight sample), known before planning."""
+    return sum(vertex_bound(t.params, t.sample(c)) for t in textiles for c in range(len(t)))
+
+
+def upload_estimate(control: Curves, curve_type: str, runs: list[dict], spacing: float) -> int:
+    """A lower bound on :func:`textile_bound` of the textile that these curves as stored make, cheap
+    enough for ``POST /textiles``: no spline is evaluated.
+
+    The generator's bound grows with a curve's length, and each length is taken from below
+    (:func:`core.textile.curves.length_lower_bounds`); so an upload whose estimate is over a
+    limit is one the planner refuses too.
+
+    Parameters
+    ----------
+    control : Curves
+        The curves as stored (:func:`core.textile.curves.read_control_curves`).
+    curve_type : str
+        Their type: ``PL``, ``C0`` or ``BS``.
+    runs : list of dict
+        The job's runs of curves (``start``, ``stop``, the yarn's ``params``).
+    spacing : float
+        The vertex spacing.
+
+    Returns
+    -------
+    int
+        The estimate.
+    """
+    # a curve longer than a sample fails its job at planning: clipped, it is still counted from below
+    lengths = np.clip(length_lower_bounds(control, curve_type), np.finfo(float).tiny, MAX_SAMPLE_LENGTH)
+    total = 0
+    for run in runs:
+        params = YarnParams.model_validate(run["params"])
+        total += sum(vertex_bound(params, Sample(length=float(lengths[c]), spacing=spacing))
+                     for c in range(run["start"], run["stop"]))
+    return total
 
 
 def run_plan(job_id: str, settings: Settings | None = None, celery=None) -> str:
@@ -103,7 +158,7 @@ def run_plan(job_id: str, settings: Settings | None = None, celery=None) -> str:
             curves = load_centre_curves(blobs.path(job.upload_blob), job.options["spacing"],
                                         name=job.upload_name)
             textiles = run_textiles(curves, job.options)
-            check_limits(textiles, job.format, settings)
+            check_limits(textile_bound(textiles), job.format, settings)
             plan = plan_job(textiles, settings.textile_unit_vertices, settings.max_textile_vertices,
                             settings.textile_plan_jobs or default_jobs())
             header, total = header_bytes(job.format, plan.arrays)

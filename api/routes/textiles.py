@@ -2,10 +2,11 @@
 
 ``POST /textiles`` reads and checks the curves (BCC ``PL``/``C0``/``BS``, OBJ
 polylines, the authors' txt; anything wrong is a 4xx naming it), resolves the
-yarns, refuses uploads over the size and curve-count limits (413), writes a
-``queued`` job and sends its planning to a worker (:mod:`worker.textile_plan`:
-the vertex and byte limits, the plan of every fiber, the work units of
-:mod:`worker.textile_tasks`). ``GET /textiles`` lists the caller's jobs;
+yarns, refuses uploads over the size and curve-count limits and those certain
+to exceed the vertex or byte limit (413; the vertices counted from below, from
+the control points), writes a ``queued`` job and sends its planning to a worker
+(:mod:`worker.textile_plan`: the exact vertex and byte limits, the plan of
+every fiber, the work units of :mod:`worker.textile_tasks`). ``GET /textiles`` lists the caller's jobs;
 ``GET /textiles/{id}/geometry`` streams the header and the units' blobs in
 order as one file, with exact ``Content-Length``, single ``Range`` requests
 and an ``ETag``.
@@ -24,8 +25,9 @@ from pydantic import BaseModel, Field
 from sqlalchemy.orm import Session
 
 from api.deps import BlobsDep, CurrentKey, SessionDep, SettingsDep
-from api.errors import ERROR_RESPONSES, ApiError
+from api.errors import ERROR_RESPONSES, ApiError, ErrorBody
 from core import export, formats
+from core.curves import Curves
 from core.errors import FormatError
 from core.model import YarnParams
 from store.blobs import BlobStore, BlobTooLarge
@@ -158,8 +160,14 @@ def _store_upload(blobs: BlobStore, upload: UploadFile, limit: int) -> tuple[str
     return name, key, size, digest
 
 
+_OVER_LIMIT = ("over a limit: the upload's bytes or curves, or surely the fiber vertices or the file's "
+               "bytes (counted from below, from the control points; the planner applies the exact "
+               "limits); the message names the count and the limit")
+
+
 @router.post("/textiles", status_code=202, response_model=TextileOut,
-             summary="Upload yarn centre curves and queue their population with fibers")
+             summary="Upload yarn centre curves and queue their population with fibers",
+             responses={413: {"model": ErrorBody, "description": _OVER_LIMIT}})
 def create_textile(
     session: SessionDep,
     settings: SettingsDep,
@@ -197,8 +205,10 @@ def create_textile(
         raise ApiError(422, "invalid", "give a yarn id in 'yarn' or a curve -> yarn map in 'yarns'", "yarn")
     name, upload_key, size, digest = _store_upload(blobs, curves, settings.max_upload_bytes)
     try:
-        n = _checked_curve_count(blobs, upload_key, name, settings)
+        control, curve_type = _checked_curves(blobs, upload_key, name, settings)
+        n = len(control)
         runs = _runs(session, _curve_yarns(n, yarn, yarns), seed, scale, yarn_radius)
+        _check_estimate(control, curve_type, runs, spacing, format, settings)
         job = new_job(session, owner_id=key.id, fmt=format, options={"spacing": spacing, "perturb": perturb,
                                                                       "runs": runs},
                       upload=(name, upload_key, size, digest), n_curves=n)
@@ -213,14 +223,14 @@ def create_textile(
     return out
 
 
-def _checked_curve_count(blobs: BlobStore, upload_key: str, name: str, settings) -> int:
-    """Read and check the uploaded curves as stored (no spline evaluated); their number, within
-    the curve-count limit."""
+def _checked_curves(blobs: BlobStore, upload_key: str, name: str, settings) -> tuple[Curves, str]:
+    """Read and check the uploaded curves as stored (no spline evaluated), within the curve-count
+    limit; the curves and their type."""
     from core.textile.curves import read_control_curves
 
     path = blobs.path(upload_key)
     try:
-        control, _type = read_control_curves(path, name=name)
+        control, curve_type = read_control_curves(path, name=name)
     except FormatError as exc:
         msg = str(exc).replace(str(path), name).removeprefix("input: ")  # the core's name for bytes
         raise ApiError(422, "bad_file", f"curves: {msg if msg.startswith(name) else f'{name}: {msg}'}",
@@ -228,7 +238,19 @@ def _checked_curve_count(blobs: BlobStore, upload_key: str, name: str, settings)
     if len(control) > settings.max_textile_curves:
         raise ApiError(413, "too_large", f"curves ({name!r}): {len(control)} yarn curves are more "
                        f"than the limit of {settings.max_textile_curves}", "curves")
-    return len(control)
+    return control, curve_type
+
+
+def _check_estimate(control: Curves, curve_type: str, runs: list[dict], spacing: float, fmt: str,
+                    settings) -> None:
+    """Refuse (413) a textile certain to exceed the vertex or byte limit: its vertices counted from
+    below, from the control points (the planner applies the exact limits)."""
+    from worker.textile_plan import LimitExceeded, check_limits, upload_estimate
+
+    try:
+        check_limits(upload_estimate(control, curve_type, runs, spacing), fmt, settings, how="at least")
+    except LimitExceeded as exc:
+        raise ApiError(413, "too_large", str(exc), "curves") from None
 
 
 @router.get("/textiles", response_model=TextilePage, summary="Your textile jobs, newest first")

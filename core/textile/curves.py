@@ -19,10 +19,11 @@ from core.curves_eval import evaluate
 from core.errors import FormatError, ParameterError
 
 __all__ = ["CentreCurves", "centre_curves", "check_curves", "check_spacing", "resample", "load_centre_curves",
-           "read_control_curves",
-           "MAX_SAMPLES_PER_SEGMENT"]
+           "read_control_curves", "length_lower_bounds",
+           "MAX_SAMPLES_PER_SEGMENT", "LENGTH_BOUND_MARGIN"]
 
 MAX_SAMPLES_PER_SEGMENT = 64  # spline evaluation density cap when reading control points
+LENGTH_BOUND_MARGIN = 1e-9  # relative: what length_lower_bounds takes off for rounding
 _DUPLICATE_RTOL = 1e-9  # a segment shorter than this fraction of its curve's extent is degenerate
 
 
@@ -302,6 +303,34 @@ def read_control_curves(source, name: str | None = None) -> tuple[Curves, str]:
     bcc = parse_bcc(src.data, label)
     check_curves(bcc.curves, bcc.curves.is_closed(), label)
     return bcc.curves, bcc.curve_type
+
+
+def length_lower_bounds(control: Curves, curve_type: str) -> np.ndarray:
+    """Lengths no greater than those of the polylines :func:`load_centre_curves` makes of these
+    curves, at any spacing, without evaluating the splines.
+
+    A spline's bound is the length of the polygon through its segments' end points (the
+    control points themselves for ``C0``, ``(P_{i-1} + 4 P_i + P_{i+1}) / 6`` for ``BS``):
+    every evaluated polyline passes through those points in order, so by the triangle
+    inequality it is no shorter. A polyline's bound is its length. Both are shortened by a
+    relative :data:`LENGTH_BOUND_MARGIN`, far above the rounding of two summations of the
+    same segments (about 1e-13).
+
+    Parameters
+    ----------
+    control : Curves
+        The curves as stored (:func:`read_control_curves`).
+    curve_type : {"PL", "C0", "BS"}
+        Their type.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        A lower bound of each curve's length (a loop's closing segment included).
+    """
+    ends = evaluate(control, curve_type, 1)
+    seg = _segments(ends, ends.is_closed())
+    return np.add.reduceat(seg, ends.offsets[:-1]) * (1.0 - LENGTH_BOUND_MARGIN)
 
 
 def load_centre_curves(source, spacing: float, name: str | None = None) -> Curves:

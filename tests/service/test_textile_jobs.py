@@ -10,6 +10,7 @@ a sweep every second keep the recovery of a killed worker's unit quick.
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from datetime import datetime
@@ -349,24 +350,46 @@ def test_bad_options_and_limits_are_refused(api, key, settings, knit, tmp_path):
     for form, status, words in cases:
         r = post(api, key, knit, **form)
         assert r.status_code == status and words in r.json()["error"]["message"], (form, r.text)
+    few = tmp_path / "two.bcc"
+    few.write_bytes(chain_knit(2))
     tight = settings.model_copy(update={"max_textile_curves": 4, "max_textile_vertices": 10_000})
     with TestClient(create_app(tight)) as small:
         r = post(small, key, knit)
         assert r.status_code == 413 and "8 yarn curves are more than the limit of 4" in r.text
-    # the vertex limit needs the curves' lengths (splines evaluated): the planner checks it
-    few = tmp_path / "two.bcc"
-    few.write_bytes(chain_knit(2))
-    r = post(api, key, few)
+        # far over the vertex limit: refused at once, the vertices counted from below
+        r = post(small, key, few)
+        assert r.status_code == 413, r.text
+        msg = r.json()["error"]["message"]
+        m = re.fullmatch(r"the textile would have at least (\d+) fiber vertices, more than the limit of "
+                         r"10000; coarsen the spacing or send fewer curves", msg)
+        assert m, msg
+    with TestClient(create_app(settings.model_copy(update={"max_textile_bytes": 100_000}))) as small:
+        r = post(small, key, few, format="txt")
+        assert r.status_code == 413 and "the txt file of at least " in r.text
+        assert "could exceed the limit of 100000 bytes" in r.text
+    estimate = int(m[1])
+    # what the planner refuses: the generator's bound on the evaluated curves
+    from core.presets import load_preset
+    from core.textile import load_centre_curves, make_textile
+    from worker.textile_plan import textile_bound
+
+    bound = textile_bound([make_textile(load_centre_curves(few, 0.01), load_preset("cotton1"), spacing=0.01)])
+    assert 0.95 * bound < estimate < bound  # a lower bound, and a close one (C0 splines: chords)
+    # just under the estimate's limit but over the planner's: accepted, then failed in planning
+    limit = estimate
+    just = settings.model_copy(update={"max_textile_vertices": limit})
+    with TestClient(create_app(just)) as under:
+        r = post(under, key, few)
     assert r.status_code == 202, r.text
-    planner = WorkerProcess(service_env(settings, MAX_TEXTILE_VERTICES=10_000), tmp_path / "tight.log",
+    planner = WorkerProcess(service_env(settings, MAX_TEXTILE_VERTICES=limit), tmp_path / "tight.log",
                             "tight")
     try:
         done = finished(api, key, r.json()["id"])
     finally:
         planner.stop()
     assert done["state"] == "failed" and done["units"] is None, done
-    assert done["reason"].startswith("planning: the textile would have up to ")
-    assert "more than the limit of 10000" in done["reason"]
+    assert done["reason"] == (f"planning: the textile would have up to {bound} fiber vertices, more than the "
+                              f"limit of {limit}; coarsen the spacing or send fewer curves")
     assert api.get(f"/textiles/{done['id']}/geometry", headers={"X-API-Key": key}).status_code == 409
     assert api.delete(f"/textiles/{done['id']}", headers={"X-API-Key": key}).status_code == 204
 

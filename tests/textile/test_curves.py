@@ -6,7 +6,14 @@ import pytest
 from core.curves import Curves
 from core.errors import FormatError, ParameterError
 from core.formats import encode_curves, read_curves
-from core.textile.curves import centre_curves, load_centre_curves, resample
+from core.textile.curves import (
+    LENGTH_BOUND_MARGIN,
+    centre_curves,
+    length_lower_bounds,
+    load_centre_curves,
+    read_control_curves,
+    resample,
+)
 
 from .conftest import DATA
 
@@ -53,6 +60,38 @@ def test_glove_and_knittube_load_as_closed_polylines():
     lengths = centre_curves(glove).lengths
     assert np.all(lengths >= control.lengths * (1 - 1e-9))
     assert np.all(lengths <= control.lengths * 1.05)
+
+
+def _bcc(curves: Curves, curve_type: str) -> bytes:
+    from core.formats.bcc import BccEncoder
+
+    enc = BccEncoder(curves.counts, curves.is_closed(), curve_type=curve_type)
+    return enc.header() + enc.body(curves.points) + b"".join(enc.footer())
+
+
+@pytest.mark.parametrize("curve_type", ["PL", "C0", "BS"])
+def test_length_lower_bounds_never_exceed_the_evaluated_lengths(curve_type):
+    rng = np.random.default_rng(4)
+    wiggly = [np.cumsum(rng.normal(size=(n, 3)), axis=0) for n in (4, 5, 9, 30)]
+    curves = Curves.from_list([*wiggly, *wiggly[1:]], closed=[False] * 4 + [True] * 3)
+    data = _bcc(curves, curve_type)
+    control, read_type = read_control_curves(data)
+    bound = length_lower_bounds(control, read_type)
+    assert read_type == curve_type and bound.shape == (7,) and np.all(bound > 0)
+    for spacing in (10.0, 0.5, 0.05, 0.001):
+        lengths = centre_curves(load_centre_curves(data, spacing)).lengths
+        assert np.all(bound <= lengths), spacing
+    if curve_type == "PL":  # exact for polylines, but for the margin
+        assert bound == pytest.approx(centre_curves(control).lengths * (1 - LENGTH_BOUND_MARGIN), rel=1e-12)
+    else:  # a spline is longer than its segment ends' polygon: the bound is below, and close
+        assert np.all(bound >= 0.5 * lengths)
+
+
+def test_length_lower_bounds_of_the_glove():
+    control, curve_type = read_control_curves(DATA / "glove.bcc")
+    bound = length_lower_bounds(control, curve_type)
+    lengths = centre_curves(load_centre_curves(DATA / "glove.bcc", 0.01)).lengths
+    assert np.all(bound <= lengths) and np.all(bound >= 0.95 * lengths)  # measured: 0.974 .. 0.986
 
 
 @pytest.mark.parametrize("pts, closed, message", [
