@@ -131,8 +131,8 @@ def test_a_unit_running_longer_than_its_lease_is_not_taken_by_a_sweep(api, key, 
     celery = app_for(settings)
     slow = settings.model_copy(update={"lease_seconds": LEASE_S, "textile_unit_vertices": 10**9})
     # one unit of the whole textile in txt (formatting is the slow part): 3.5 M vertices, then 6.9 M
-    # if the machine computed the first within twice the lease
-    for spacing in (0.001, 0.0005):
+    # and 13.8 M while the machine computes a unit within twice the lease
+    for spacing in (0.001, 0.0005, 0.00025):
         job_id = post(api, key, chain_knit(8), spacing=spacing, format="txt")
         assert run_plan(job_id, slow, celery) == "planned"
         outcome, taken = [], []
