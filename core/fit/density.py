@@ -226,6 +226,21 @@ def _pair_densities(noise: float) -> np.ndarray:
     return np.ascontiguousarray((sparse.csr_array(kernel) @ weights).T, dtype=np.float32)
 
 
+@cache
+def _pair_cdfs_observed(noise: float) -> np.ndarray:
+    """Every grid pair's observed distribution function on ``_LOG_X`` (:func:`_pair_densities` integrated).
+
+    The probability that a radius with error ``noise`` is observed at most
+    ``x``: the trapezoid rule in ``x`` over the table's points, from
+    ``x = 0.005`` (below which Eq. 9 holds ~1e-5 of the fibers).
+    """
+    x = np.exp(_LOG_X)
+    d = _pair_densities(noise).astype(np.float64)
+    steps = 0.5 * (d[:, 1:] + d[:, :-1]) * np.diff(x)[None, :]
+    cdf = np.concatenate([np.zeros((len(d), 1)), np.cumsum(steps, axis=1)], axis=1)
+    return np.ascontiguousarray(np.minimum(cdf, 1.0), dtype=np.float32)
+
+
 def _pair_p(R: np.ndarray) -> np.ndarray:
     """Eq. 1 of every grid pair at the radii ``R``: ``(len(R), pairs)``."""
     return _p(R[:, None], _PAIRS[:, 0], _PAIRS[:, 1])
@@ -235,6 +250,28 @@ def _pair_p(R: np.ndarray) -> np.ndarray:
 def _pair_q() -> np.ndarray:
     """Eq. 10 of every grid pair."""
     return (2.0 * _R * _W) @ _pair_p(_R)
+
+
+def _table_position(R: np.ndarray, scales: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where every ``R / scale`` lies on ``_LOG_X``: the point below it and the share of the way on."""
+    x = R[None, :] / scales[:, None]
+    t = np.clip((np.log(x) - _LOG_X[0]) / (_LOG_X[1] - _LOG_X[0]), 0.0, len(_LOG_X) - 1.001)
+    i = t.astype(np.int64)
+    return i, t - i
+
+
+def _bounded_log_likelihood(R: np.ndarray, W: np.ndarray, scales: np.ndarray, noise: float) -> np.ndarray:
+    """Log-likelihood of radii known only as upper bounds, ``sum W log F(R / scale)``, per (scale, pair).
+
+    ``F`` is the observed distribution function (:func:`_pair_cdfs_observed`);
+    ``R = 0`` is left out by the caller. Shape ``(len(scales), len(_PAIRS))``.
+    """
+    scales = np.asarray(scales, dtype=np.float64)
+    if len(R) == 0:
+        return np.zeros((len(scales), len(_PAIRS)))
+    i, f = _table_position(R, scales)
+    return kernels.grid_log_likelihood(_pair_cdfs_observed(noise), i, f, np.asarray(W, np.float64),
+                                       np.ones(len(scales)), 0.0, 1.0)
 
 
 def _grid_log_likelihood(R: np.ndarray, W: np.ndarray, scales: np.ndarray, noise: float,
@@ -247,10 +284,8 @@ def _grid_log_likelihood(R: np.ndarray, W: np.ndarray, scales: np.ndarray, noise
     """
     scales = np.asarray(scales, dtype=np.float64)
     if noise > 0:
-        x = R[None, :] / scales[:, None]
-        t = np.clip((np.log(x) - _LOG_X[0]) / (_LOG_X[1] - _LOG_X[0]), 0.0, len(_LOG_X) - 1.001)
-        i = t.astype(np.int64)
-        return kernels.grid_log_likelihood(_pair_densities(noise), i, t - i, np.asarray(W, np.float64),
+        i, f = _table_position(R, scales)
+        return kernels.grid_log_likelihood(_pair_densities(noise), i, f, np.asarray(W, np.float64),
                                            scales, outliers, top)
     out = np.empty((len(scales), len(_PAIRS)))
     for a, lam in enumerate(scales):
@@ -287,7 +322,7 @@ def _clip_pair(x: np.ndarray) -> np.ndarray:
 
 def fit_density(radii: np.ndarray, fit_scale: bool = True, outliers: float = 0.01,
                 noises: tuple[float, ...] = (0.01, 0.02, 0.03),
-                weights: np.ndarray | None = None) -> DensityFit:
+                weights: np.ndarray | None = None, bounds: np.ndarray | None = None) -> DensityFit:
     """(eps, beta) of Eqs. 9-10 and, if ``fit_scale``, the scale lambda of the radii.
 
     A few hundred radii determine the distribution far better than they
@@ -319,6 +354,14 @@ def fit_density(radii: np.ndarray, fit_scale: bool = True, outliers: float = 0.0
         share of one draw of R, so they sum to the number of fibers the radii
         stand for. The pipeline gives each curve its share of the sample's
         length, and the pieces of one broken fiber count as one draw between them.
+    bounds : ndarray of bool, optional
+        One per radius (default none): the radii known only as upper bounds of
+        the base radius, which enter the likelihood as ``F(R / lambda)``, the
+        probability of a radius at most that large (left out of the scale
+        grid's 95th percentile, of the outliers' range and of the reported
+        log-likelihood). The pipeline marks the pieces of fibers whose loop
+        the migration fit cannot tell from R_i (``hidden`` of
+        :class:`core.fit.migration.LoopHumps`).
 
     Returns
     -------
@@ -328,16 +371,24 @@ def fit_density(radii: np.ndarray, fit_scale: bool = True, outliers: float = 0.0
     """
     R = np.asarray(radii, dtype=np.float64)
     W = np.ones_like(R) if weights is None else np.asarray(weights, dtype=np.float64)
+    upper = np.zeros(len(R), bool) if bounds is None else np.asarray(bounds, bool)
     ok = np.isfinite(R) & (R > 0) & np.isfinite(W) & (W > 0)
-    R, W = R[ok], W[ok]
-    if len(R) < 2:
-        raise FitError(f"the density fit needs at least 2 finite positive radii, got {len(R)}")
+    R, W, upper = R[ok], W[ok], upper[ok]
+    if (~upper).sum() < 2:
+        raise FitError(f"the density fit needs at least 2 finite positive radii, got {(~upper).sum()}")
+    if upper.any() and min(noises) <= 0:
+        raise FitError("radii known only as bounds need a radius error above 0")
+    samples = len(R)
+    Ru, Wu = R[upper], W[upper]
+    R, W = R[~upper], W[~upper]
     if not fit_scale:
         R = np.minimum(R, 1.0)
     top = float(R.max()) if fit_scale else 1.0
     scales = float(np.quantile(R, 0.95)) * _SCALE_STEPS if fit_scale else np.ones(1)
     Rb, Wb = _binned(R, W)
-    ll = np.stack([_grid_log_likelihood(Rb, Wb, scales, nz, outliers, top) for nz in noises])
+    Ub, UWb = _binned(Ru, Wu)
+    ll = np.stack([_grid_log_likelihood(Rb, Wb, scales, nz, outliers, top)
+                   + _bounded_log_likelihood(Ub, UWb, scales, nz) for nz in noises])
     post = np.exp(ll - ll.max())
     post /= post.sum()
     cdfs = _pair_cdfs()
@@ -350,4 +401,4 @@ def fit_density(radii: np.ndarray, fit_scale: bool = True, outliers: float = 0.0
     spread = float(marginal @ np.max(np.abs(cdfs - cdf), axis=1))
     noise = noises[int(np.argmax(post.sum(axis=(1, 2))))]
     loglik = _mixture_log_likelihood(_observed_pdf(R / lam, eps, beta, noise), W, lam, outliers, top)
-    return DensityFit(float(eps), float(beta), lam, float(loglik), len(R), spread, noise)
+    return DensityFit(float(eps), float(beta), lam, float(loglik), samples, spread, noise)

@@ -259,7 +259,11 @@ class LoopHumps:
 
     ``radius``, ``phase`` are every fiber's R_i, theta_i0; ``gain`` is the
     loop gain ``g`` of every vertex's hump (0 where the hump carries no loop)
-    and ``hump`` the hump's index, unique over the fibers.
+    and ``hump`` the hump's index, unique over the fibers. ``hidden`` marks
+    the fibers (pieces, mostly) that lie under a hump that may carry a loop
+    but are too short for the loop's ramp to show: their R_i and a loop's
+    gain are one column, so R_i takes both and is only an upper bound of
+    the fiber's base radius (loops only lift).
     """
 
     radius: np.ndarray
@@ -267,6 +271,7 @@ class LoopHumps:
     error: np.ndarray
     gain: np.ndarray
     hump: np.ndarray
+    hidden: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -399,11 +404,9 @@ def _humps_nnls(A, a, B, C, b, fib, min_gain: float, iterations: int) -> tuple[n
     return kernels.humps_nnls(A, a, B, C, b, first, counts, min_gain, _SEPARABLE, iterations)
 
 
-def _solve_humps(sums: HumpSums, r_min: float, min_peak: float, min_gain: float,
-                 iterations: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Best phase per fiber: (error, R_i, phase index, every phase's gain per hump) for one R_min."""
+def _normal_equations(sums: HumpSums, r_min: float, min_peak: float) -> tuple[np.ndarray, ...]:
+    """(A, a, B, C, b) of :func:`_humps_nnls` at one R_min, C zero on the humps that may not carry a loop."""
     c0, c1 = 0.5 * (1.0 + r_min), 0.5 * (1.0 - r_min)
-    n = len(sums.rr)
     S1, Sc, Scc, Sr, Src = (v.ravel() for v in sums.fiber)
     H, Hc, Hcc, HH, HHc, HHcc, Hr, Hrc = sums.hump
     A = c0 * c0 * S1 + 2 * c0 * c1 * Sc + c1 * c1 * Scc
@@ -411,6 +414,14 @@ def _solve_humps(sums: HumpSums, r_min: float, min_peak: float, min_gain: float,
     B = c0 * c0 * H + 2 * c0 * c1 * Hc + c1 * c1 * Hcc
     C = (c0 * c0 * HH + 2 * c0 * c1 * HHc + c1 * c1 * HHcc) * ((sums.peak >= min_peak) & sums.whole)
     b = c0 * Hr + c1 * Hrc
+    return A, a, B, C, b
+
+
+def _solve_humps(sums: HumpSums, r_min: float, min_peak: float, min_gain: float,
+                 iterations: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Best phase per fiber: (error, R_i, phase index, every phase's gain per hump) for one R_min."""
+    n = len(sums.rr)
+    A, a, B, C, b = _normal_equations(sums, r_min, min_peak)
     fib = sums.hump_fiber
     R, c = _humps_nnls(A, a, B, C, b, fib, min_gain, iterations)
     N = len(A)
@@ -422,6 +433,24 @@ def _solve_humps(sums: HumpSums, r_min: float, min_peak: float, min_gain: float,
             c / np.maximum(R[fib], 1e-12))
 
 
+def _hidden(sums: HumpSums, r_min: float, min_peak: float, best: np.ndarray, gains: np.ndarray) -> np.ndarray:
+    """Which fibers may carry a loop that their fit cannot tell from R_i (:attr:`LoopHumps.hidden`).
+
+    At each fiber's best phase: a hump may carry a loop (it reaches
+    ``min_peak`` and the fiber covers its centre), the R_i column keeps at
+    most ``_SEPARABLE`` of its weight once those humps' columns explain what
+    they can, and no hump was lifted.
+    """
+    A, _, B, C, _ = _normal_equations(sums, r_min, min_peak)
+    fib = sums.hump_fiber
+    may = C > 0
+    explained = np.bincount(fib[may], B[may] ** 2 / C[may], len(A))
+    lifted = np.bincount(fib, gains > 0, len(A)) > 0
+    hidden = (np.bincount(fib, may, len(A)) > 0) & (A - explained <= _SEPARABLE * A) & ~lifted
+    n = len(sums.rr)
+    return hidden.reshape(-1, n)[best, np.arange(n)]
+
+
 def _humps_at(curves: Curves, theta: np.ndarray, s: float, sums: HumpSums, r_min: float, min_peak: float,
               min_gain: float, iterations: int) -> LoopHumps:
     err, radius, best, gains = _solve_humps(sums, r_min, min_peak, min_gain, iterations)
@@ -429,7 +458,8 @@ def _humps_at(curves: Curves, theta: np.ndarray, s: float, sums: HumpSums, r_min
     q = best[seg]
     psi = s * theta + sums.phases[q]
     key = sums.first[q, seg] + _hump_index(psi) - sums.low[q, seg]
-    return LoopHumps(radius=radius, phase=sums.phases[best], error=err, gain=gains[key], hump=key)
+    return LoopHumps(radius=radius, phase=sums.phases[best], error=err, gain=gains[key], hump=key,
+                     hidden=_hidden(sums, r_min, min_peak, best, gains))
 
 
 def fit_loop_humps(curves: Curves, r: np.ndarray, w: np.ndarray, theta: np.ndarray, r_min: float,

@@ -281,8 +281,8 @@ def migration_stage(state: FitState, step: Step) -> None:
     (:func:`~core.fit.migration.fit_migration`) and its refit with a loop
     bump per migration hump (:func:`~core.fit.migration.refit_with_loops`).
     Sets ``fiber_wavenumber``, ``twist_rms``, ``regular``, ``regular_xy``,
-    ``coverage``, ``migration``, ``kept``, ``humps`` and each sample's
-    ``whole_hairs``.
+    ``coverage``, ``migrated_share``, ``migration``, ``kept``, ``humps`` and
+    each sample's ``whole_hairs``.
     """
     options, prepared = state.options, state.samples
     ex0, ey0 = state.ellipse0
@@ -296,6 +296,10 @@ def migration_stage(state: FitState, step: Step) -> None:
     if k_fib == 0.0:
         raise FitError("the regular fibers show no twist inside their plies")
     min_span = 0.25 * abs(2.0 * np.pi / k_fib)
+    # the regular fibers' length, as shares of their samples: the loops the migration fit counts
+    # on what of it enters Eqs. 7-8 stand for the loops on all of it
+    regular_length = sum(float(np.minimum(z_extent(c) / p.axis.length, 1.0).sum())
+                         for c, p in zip(regular, prepared))
     regular = [c.select(z_extent(c) >= min_span) for c in regular]
     # each curve's sample length: its share of it makes the density stage count a broken fiber
     # once, and the loops of a broken piece ramp down to the sample's ends
@@ -308,6 +312,7 @@ def migration_stage(state: FitState, step: Step) -> None:
     k_fib, twist_rms, twisting = fit_twist(reg, x, y)
     reg, sample_length = reg.select(twisting), sample_length[twisting]
     state.coverage = np.minimum(z_extent(reg) / sample_length, 1.0)
+    state.migrated_share = min(float(state.coverage.sum()) / regular_length, 1.0)
     x, y = _ellipse_xy(reg, ex0, ey0)
     mig, state.kept = fit_migration(reg, x, y, k_fib)
     state.migration, state.humps = refit_with_loops(reg, x, y, k_fib, mig, half_length=0.5 * sample_length)
@@ -320,11 +325,13 @@ def migration_stage(state: FitState, step: Step) -> None:
 def density_stage(state: FitState, step: Step) -> None:
     """Stage ``density``: epsilon, beta of Eqs. 9-10 and the scale of the fitted radii R_i.
 
-    Each curve weighs its share of its sample's length. The scale lambda
+    Each curve weighs its share of its sample's length; the R_i of pieces
+    under a loop their fit cannot tell from R_i (``humps.hidden``) are upper
+    bounds (:func:`~core.fit.density.fit_density`). The scale lambda
     turns the provisional ellipse into the final one: (e_X, e_Y) =
     lambda (e_X0, e_Y0). Sets ``density``, ``ellipse`` and ``balanced``.
     """
-    state.density = fit_density(state.migration.radius, weights=state.coverage)
+    state.density = fit_density(state.migration.radius, weights=state.coverage, bounds=state.humps.hidden)
     ex0, ey0 = state.ellipse0
     ex, ey = ex0 * state.density.scale, ey0 * state.density.scale
     state.ellipse = (ex, ey)
@@ -362,7 +369,8 @@ def flyaway_stage(state: FitState, step: Step) -> None:
     m counts the z spans of the non-hair, non-alien curves (Sec. 4.2's
     L_total / (L_ply K)). The loops too small to lift their hump visibly
     are added by the share of them the fitted yarn draws
-    (:func:`~core.fit.flyaways.detectable_share`). Sets ``flyaways``,
+    (:func:`~core.fit.flyaways.detectable_share`), and those on the regular
+    pieces too short for Eqs. 7-8 by ``migrated_share``. Sets ``flyaways``,
     ``hairs``, ``loops``, ``fibers_per_ply``, ``regular_loops``,
     ``flyaway_fields``, ``loop_share`` and ``params``.
     """
@@ -403,6 +411,8 @@ def validate_stage(state: FitState, step: Step) -> None:
         twist_rms=state.twist_rms, migration=state.migration, kept=state.kept, density=state.density,
         flyaways=state.flyaways, hairs=state.hairs, loops=state.loops, options=options))
     state.report["flyaways"]["detectable_loop_share"] = state.loop_share
+    state.report["density"]["radii_as_bounds"] = int(state.humps.hidden.sum())
+    state.report["flyaways"]["migrated_share"] = state.migrated_share
     if options.validate_fit:
         state.report["validation"] = fit_report.validate(state.params, state.samples, state.total_length,
                                                          options)

@@ -112,6 +112,9 @@ class FitState:
         ``migration``: the fit with a loop bump per migration hump.
     coverage : ndarray
         ``migration``: each regular curve's share of its sample's length (its weight in Eq. 10).
+    migrated_share : float
+        ``migration``: the share of the regular fibers' length (summed ``coverage`` of the curves
+        Eq. 6 calls regular, less the hairs under the threshold) that enters Eqs. 7-8.
     density : DensityFit
         ``density``: epsilon, beta (Eqs. 9-10) and the scale lambda of the radii.
     ellipse : tuple of float
@@ -152,6 +155,7 @@ class FitState:
     kept: np.ndarray = field(init=False)
     humps: LoopHumps = field(init=False)
     coverage: np.ndarray = field(init=False)
+    migrated_share: float = 1.0
     density: DensityFit = field(init=False)
     ellipse: tuple[float, float] = field(init=False)
     balanced: float = field(init=False)
@@ -186,12 +190,14 @@ def yarn_params(state: FitState) -> YarnParams:
         stage, epsilon and beta clipped to [0, 0.5] and [0, 100],
         alpha = 2 pi / q and R_min, R_max, s (Eqs. 2-3), and the flyaway
         fields; rho_loop is raised by the loops on regular fibers too small to
-        be seen, 1 / ``loop_share`` - 1 times those counted (the share taken
-        as at least 0.5).
+        be seen and those on the regular pieces too short for the migration
+        fit, 1 / (``loop_share`` ``migrated_share``) - 1 times those counted
+        (``loop_share`` taken as at least 0.5).
     """
     dens, mig, fa = state.density, state.migration, state.flyaway_fields
     k_ply, (ex, ey) = state.ply_wavenumber, state.ellipse
-    unseen = len(state.regular_loops) * (1.0 / max(state.loop_share, 0.5) - 1.0)
+    seen = max(state.loop_share, 0.5) * state.migrated_share
+    unseen = len(state.regular_loops) * (1.0 / seen - 1.0)
     return YarnParams(
         plies=state.plies, fibers_per_ply=int(min(state.fibers_per_ply, MAX_FIBERS_PER_PLY)),
         ply_radius=2.0 * state.helix_radius,

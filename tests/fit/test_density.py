@@ -117,3 +117,28 @@ def test_spread_shrinks_with_the_number_of_fibers() -> None:
 def test_too_few_radii_is_a_fit_error() -> None:
     with pytest.raises(FitError, match="at least 2 finite positive radii, got 1"):
         fit_density(np.array([0.5, np.nan, -1.0]))
+
+
+def test_radii_known_only_as_bounds_do_not_set_the_scale():
+    """A loop the migration fit cannot tell from R_i lifts a piece's R_i to the loop's peak, drawn
+    around the ply edge whatever the fiber's own radius (docs/model.md, step 4). 2 000 radii at
+    scale 0.9 with 2 % error, 40 % of them lifted to 1.0-1.2 x the scale: taken as upper bounds
+    (their likelihood F(R / lambda)) the scale stays within 3 % and the distribution within
+    0.04; taken as radii, as a control, the scale comes out more than 10 % large."""
+    rng = np.random.default_rng(8)
+    R = 0.9 * _draws(2000, 0.1, 0.5, seed=7) * (1.0 + 0.02 * rng.standard_normal(2000))
+    lifted = rng.uniform(size=len(R)) < 0.4
+    observed = np.where(lifted, 0.9 * rng.uniform(1.0, 1.2, len(R)), R)
+    bounded = fit_density(observed, bounds=lifted)
+    assert bounded.scale == pytest.approx(0.9, rel=0.03)
+    assert kolmogorov_distance((bounded.epsilon, bounded.beta), (0.1, 0.5)) < 0.04
+    assert bounded.samples == len(R)
+    assert fit_density(observed).scale > 1.1 * 0.9
+
+
+def test_bounds_need_a_radius_error_and_two_radii():
+    R = np.linspace(0.1, 0.9, 50)
+    with pytest.raises(FitError, match="radius error above 0"):
+        fit_density(R, noises=(0.0,), bounds=R > 0.5)
+    with pytest.raises(FitError, match="at least 2"):
+        fit_density(R, bounds=R > 0.01)

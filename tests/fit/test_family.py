@@ -53,12 +53,6 @@ KNOWN_GAPS = {
     # vertices dropped), which the data no longer shows; undamaged, the tip is 7.5 % short already
     # (seeds 6 and 8 of the family bench, 3 cm at 0.010 cm spacing, miss it too, by 21 %)
     (1, "fibers", "hair_tip"),
-    # e_X +15 %, e_Y +15 %, rho_loop -39 %: loops lifted on 68 % of 620 fibers widen the
-    # cross-section the provisional ellipse comes from, and on 0.5 cm in pieces of 0.15 cm most
-    # pieces are shorter than the hump a loop lifts, so the loop model cannot take them out
-    (7, "fibers", "ellipse_x"),
-    (7, "fibers", "ellipse_y"),
-    (7, "fibers", "loop_density"),
 }
 
 
