@@ -13,8 +13,6 @@ guards: seed 7 with those bounds taken as radii misses by more than 10 %.
 
 from __future__ import annotations
 
-from functools import partial
-
 import pytest
 
 from tests.fit.test_family import family_fit
@@ -52,6 +50,6 @@ def test_pieces_under_loops_taken_as_radii_widen_the_ellipse(monkeypatch) -> Non
     def as_radii(radii, weights=None, bounds=None):
         return fit_density(radii, weights=weights)
 
-    monkeypatch.setattr(pipeline, "fit_density", partial(as_radii))
+    monkeypatch.setattr(pipeline, "fit_density", as_radii)
     ex, ey = _errors(7, "fibers")
     assert ex > TOLERANCE and ey > TOLERANCE, f"e_X {ex:+.3f}, e_Y {ey:+.3f}"
