@@ -114,6 +114,9 @@ def _grid_errors(offsets, w, r, theta, s, r_mins, phases):  # pragma: no cover -
     cp = np.cos(phases)
     sp = np.sin(phases)
     for f in prange(n):
+        u = np.empty(npk)
+        vv = np.empty(npk)
+        ww = np.empty(npk)
         g00 = g01 = g02 = g11 = g12 = g22 = 0.0
         h0 = h1 = h2 = rr = 0.0
         for v in range(offsets[f], offsets[f + 1]):
@@ -132,20 +135,25 @@ def _grid_errors(offsets, w, r, theta, s, r_mins, phases):  # pragma: no cover -
             h1 += wv * (rv * c)
             h2 += wv * (rv * si)
             rr += wv * (rv * rv)
+        # per phase, the quadratic forms' parts that do not depend on R_min: with
+        # a = (c0, c1 cos, -c1 sin), num = c0 h0 + c1 u and den = c0^2 g00 + c1^2 vv + 2 c0 c1 ww
+        for q in range(npk):
+            u[q] = cp[q] * h1 - sp[q] * h2
+            vv[q] = cp[q] * cp[q] * g11 + sp[q] * sp[q] * g22 - 2.0 * cp[q] * sp[q] * g12
+            ww[q] = cp[q] * g01 - sp[q] * g02
         for i in range(nr):
             c0 = 0.5 * (1.0 + r_mins[i])
             c1 = 0.5 * (1.0 - r_mins[i])
+            n0 = c0 * h0
+            d0 = c0 * c0 * g00
+            d1 = c1 * c1
+            d2 = 2.0 * c0 * c1
             best = np.inf
             bq = 0
             br = 0.0
             for q in range(npk):
-                a0 = c0
-                a1 = c1 * cp[q]
-                a2 = -c1 * sp[q]
-                num = a0 * h0 + a1 * h1 + a2 * h2
-                den = (a0 * a0 * g00 + a1 * a1 * g11 + a2 * a2 * g22
-                       + 2.0 * (a0 * a1 * g01 + a0 * a2 * g02 + a1 * a2 * g12))
-                den = max(den, 1e-300)
+                num = n0 + c1 * u[q]
+                den = max(d0 + d1 * vv[q] + d2 * ww[q], 1e-300)
                 radius = max(num / den, 0.0)
                 e = max(rr - 2.0 * radius * num + radius * radius * den, 0.0)
                 if e < best:
@@ -271,20 +279,40 @@ def _hump_sums(offsets, w, r, theta, lo, hi, s, phases, first, low, humps):  # p
     ``w h^2 cos^2``, ``w h r``, ``w h r cos`` (``h`` the ramp of
     :func:`core.fit.migration._loop_ramp`); each hump's largest ``r`` and
     whether the fiber has vertices on both sides of its centre.
+
+    ``cos psi`` and, on a whole hump (``h = cos(d / 2) = |cos(psi / 2)|``), the
+    ramp come from every vertex's ``s theta`` and ``s theta / 2`` by the angle
+    sum, so a phase costs no sine or cosine but at a ramp cut short by the
+    fiber's end.
     """
     n = len(offsets) - 1
     P = len(phases)
     H = humps
+    V = len(theta)
     fiber = np.zeros((5, P, n))
     hump = np.zeros((8, H))
     peak = np.full(H, -np.inf)
     below = np.zeros(H, np.bool_)
     above = np.zeros(H, np.bool_)
     two_pi = 2.0 * np.pi
+    cos1 = np.empty(V)
+    sin1 = np.empty(V)
+    cos2 = np.empty(V)
+    sin2 = np.empty(V)
+    for v in prange(V):
+        a = s * theta[v]
+        cos1[v] = np.cos(a)
+        sin1[v] = np.sin(a)
+        cos2[v] = np.cos(0.5 * a)
+        sin2[v] = np.sin(0.5 * a)
     for t in prange(P * n):
         q = t // n
         f = t - q * n
         ph = phases[q]
+        cp1 = np.cos(ph)
+        sp1 = np.sin(ph)
+        cp2 = np.cos(0.5 * ph)
+        sp2 = np.sin(0.5 * ph)
         base = first[q, f] - low[q, f]
         s1 = sc = scc = sr = src = 0.0
         for v in range(offsets[f], offsets[f + 1]):
@@ -293,10 +321,13 @@ def _hump_sums(offsets, w, r, theta, lo, hi, s, phases, first, low, humps):  # p
             d = psi - two_pi * j
             to_lo = s * (theta[v] - lo[f])
             to_hi = s * (hi[f] - theta[v])
-            width = min(to_lo - d if d <= 0 else to_hi + d, np.pi)
-            h = np.cos(0.5 * np.pi * min(abs(d) / max(width, 1e-12), 1.0))
+            width = to_lo - d if d <= 0 else to_hi + d
+            if width >= np.pi:
+                h = abs(cos2[v] * cp2 - sin2[v] * sp2)
+            else:
+                h = np.cos(0.5 * np.pi * min(abs(d) / max(width, 1e-12), 1.0))
             k = base + np.int64(j)
-            cs = np.cos(psi)
+            cs = cos1[v] * cp1 - sin1[v] * sp1
             wv = w[v]
             rv = r[v]
             s1 += wv
@@ -483,7 +514,7 @@ def _orbit_residual(offsets, z, w, turn, vertex, k, q, x, beta):  # pragma: no c
     return res, per
 
 
-def turned_means(offsets, points, ks):
+def turned_means(offsets, points, ks, run=1):
     """Every curve's mean of ``(x + i y) e^{-i k z}`` at each k of ``ks`` (:func:`_turned_means`).
 
     Parameters
@@ -493,32 +524,49 @@ def turned_means(offsets, points, ks):
     points : ndarray, shape (n, 3)
         The vertices.
     ks : ndarray
-        The wavenumbers of the turning frames.
+        The wavenumbers of the turning frames, in consecutive runs of ``run``
+        evenly spaced ones.
+    run : int
+        The length of those runs (``len(ks)`` a multiple of it); within a run
+        ``e^{-i k z}`` steps by the run's spacing instead of being computed anew.
 
     Returns
     -------
     ndarray of complex, shape (len(ks), curves)
         Every curve's mean in each frame.
     """
+    if run < 1 or len(ks) % run:
+        raise ValueError(f"{len(ks)} wavenumbers do not form runs of {run}")
     with _LAUNCH:
-        return _turned_means(offsets, points, ks)
+        return _turned_means(offsets, points, ks, int(run))
 
 
 @njit(cache=True, parallel=True)
-def _turned_means(offsets, points, ks):  # pragma: no cover - compiled
+def _turned_means(offsets, points, ks, run):  # pragma: no cover - compiled
     """Every curve's mean position in the frame turning with each wavenumber of ``ks`` (complex
-    x + i y): shape ``(len(ks), curves)``."""
+    x + i y): shape ``(len(ks), curves)``. ``ks`` holds runs of ``run`` evenly spaced wavenumbers:
+    per vertex and run one ``e^{-i k z}`` and one ``e^{-i dk z}``, and the run's other frames by
+    products (sums in vertex order, as before)."""
     n = len(offsets) - 1
     out = np.zeros((len(ks), n), np.complex128)
     for f in prange(n):
         count = max(offsets[f + 1] - offsets[f], 1)
-        for j in range(len(ks)):
-            k = ks[j]
-            acc = 0j
+        acc = np.zeros(run, np.complex128)
+        for g in range(len(ks) // run):
+            k0 = ks[g * run]
+            dk = ks[g * run + 1] - k0 if run > 1 else 0.0
+            acc[:] = 0j
             for v in range(offsets[f], offsets[f + 1]):
-                acc += complex(points[v, 0], points[v, 1]) * _cis(-k * points[v, 2])
-            out[j, f] = acc / count
+                z = points[v, 2]
+                e = complex(points[v, 0], points[v, 1]) * _cis(-k0 * z)
+                step = _cis(-dk * z)
+                for j in range(run):
+                    acc[j] += e
+                    e *= step
+            for j in range(run):
+                out[g * run + j, f] = acc[j] / count
     return out
+
 
 def grid_log_likelihood(table, index, frac, W, scales, outliers, top):
     """Per (scale, pair) the log-likelihood of the density stage's grid (:func:`_grid_log_likelihood`).

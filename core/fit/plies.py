@@ -218,21 +218,56 @@ def _k_grid(length: float, K: int, kmax: float) -> np.ndarray:
 
 
 def _curve_scores(points: np.ndarray, seg: np.ndarray, n_curves: int, K: int, ks: np.ndarray,
-                  scale: float) -> tuple[np.ndarray, np.ndarray]:
+                  scale: float, run: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """(strength, theta_1) of the K-fold pattern of the curves' means in the frame turning with each k.
 
     In the frame turning with the true wavenumber every fiber circles a fixed
     ply centre, so its mean lies near that centre; at a wrong wavenumber the
     means collapse towards the axis. The K-th harmonic of the means, weighted
     by vertex count, therefore peaks sharply at the true (K, k). All of
-    ``ks`` take one pass over the vertices (:func:`core.fit.kernels.turned_means`).
+    ``ks`` take one pass over the vertices (:func:`_turned_means`, which
+    also says what ``run`` is).
     """
+    n, m = _turned_means(points, seg, n_curves, ks, run)
+    return _pattern(n, m, K, scale)
+
+
+def _pattern(n: np.ndarray, m: np.ndarray, K: int, scale: float) -> tuple[np.ndarray, np.ndarray]:
+    """(strength, theta_1) of the K-th harmonic of the curve means ``m`` (one row per k), weighted by
+    the curves' vertex counts ``n``."""
+    h = np.sum(n * np.abs(m) * np.exp(1j * K * np.angle(m)), axis=1)
+    return np.abs(h) / (n.sum() * scale), np.angle(h) / K
+
+
+def _turned_means(points: np.ndarray, seg: np.ndarray, n_curves: int, ks: np.ndarray,
+                  run: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """Every curve's vertex count and its means in the frames turning with ``ks``
+    (:func:`core.fit.kernels.turned_means`; ``run`` > 1: ``ks`` come in runs of that many evenly
+    spaced ones, which the pass steps through by products instead of a sine and cosine each)."""
     offsets = np.searchsorted(seg, np.arange(n_curves + 1))
     n = np.diff(offsets).astype(np.float64)
     m = kernels.turned_means(offsets, np.ascontiguousarray(points, np.float64),
-                             np.ascontiguousarray(ks, np.float64))
-    h = np.sum(n * np.abs(m) * np.exp(1j * K * np.angle(m)), axis=1)
-    return np.abs(h) / (n.sum() * scale), np.angle(h) / K
+                             np.ascontiguousarray(ks, np.float64), run)
+    return n, m
+
+
+# The candidates' curve means of the last search: every trial K of the ply count, and then the
+# ply centres' search, rank the same candidates on the same window, and the means do not depend
+# on K. One entry (curves, points, seg, candidates, counts, means), compared by value; it holds a
+# copy of the window's points (at most _SEARCH_VERTICES).
+_CANDIDATE_MEANS: list[tuple] = [()]
+
+
+def _candidate_means(points: np.ndarray, seg: np.ndarray, n_curves: int,
+                     candidates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_turned_means` at the candidates, taken once for the searches of one window."""
+    last = _CANDIDATE_MEANS[0]
+    if last and last[0] == n_curves and all(a.shape == b.shape and np.array_equal(a, b)
+                                            for a, b in zip(last[1:4], (points, seg, candidates))):
+        return last[4], last[5]
+    n, m = _turned_means(points, seg, n_curves, candidates)
+    _CANDIDATE_MEANS[0] = (n_curves, points.copy(), seg.copy(), np.array(candidates), n, m)
+    return n, m
 
 
 def _harmonics(K: int) -> range:
@@ -267,23 +302,25 @@ def _best_k(points: np.ndarray, seg: np.ndarray, n_curves: int, K: int, candidat
     """(k, theta_1, strength) of the strongest K-fold pattern turning with wavenumber k.
 
     The curve-mean score of :func:`_curve_scores` ranks the ``candidates``
-    (:func:`_candidates`), and refines the best ``keep`` of them on K's own
+    (:func:`_candidates`; their means are taken once for every K,
+    :func:`_candidate_means`), and refines the best ``keep`` of them on K's own
     grid step and then a quarter of it.
     """
     scale = float(np.median(np.hypot(points[:, 0], points[:, 1])))
     dk = _k_step(length, K)
-    first = _curve_scores(points, seg, n_curves, K, candidates, scale)[0]
+    first = _pattern(*_candidate_means(points, seg, n_curves, candidates), K, scale)[0]
     tops = candidates[np.argsort(first)[::-1][:keep]]
     near = (tops[:, None] + dk * np.linspace(-1.0, 1.0, 9)).ravel()
-    best = _strongest(points, seg, n_curves, K, near, scale)
-    finer = _strongest(points, seg, n_curves, K, best[0] + dk * np.linspace(-0.25, 0.25, 11), scale)
+    best = _strongest(points, seg, n_curves, K, near, scale, run=9)
+    finer = _strongest(points, seg, n_curves, K, best[0] + dk * np.linspace(-0.25, 0.25, 11), scale, run=11)
     return finer if finer[2] > best[2] else best
 
 
 def _strongest(points: np.ndarray, seg: np.ndarray, n_curves: int, K: int, ks: np.ndarray,
-               scale: float) -> tuple[float, float, float]:
-    """(k, theta_1, strength) at the first of ``ks`` with the strongest score."""
-    strength, theta = _curve_scores(points, seg, n_curves, K, ks, scale)
+               scale: float, run: int = 1) -> tuple[float, float, float]:
+    """(k, theta_1, strength) at the first of ``ks`` with the strongest score (``run``: see
+    :func:`_curve_scores`)."""
+    strength, theta = _curve_scores(points, seg, n_curves, K, ks, scale, run)
     i = int(np.argmax(strength))
     return float(ks[i]), float(theta[i]), float(strength[i])
 

@@ -7,9 +7,10 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from core.curves import Curves
-from core.fit import kernels
+from core.fit import kernels, migration
 from tests.conftest import reference_path
 
 
@@ -67,6 +68,46 @@ def test_turned_means_are_every_curves_mean_in_each_turning_frame():
         v = (points[:, 0] + 1j * points[:, 1]) * np.exp(-1j * k * z)
         want = (np.bincount(seg, v.real) + 1j * np.bincount(seg, v.imag)) / curves.counts
         assert np.allclose(m[j], want, rtol=1e-12, atol=1e-12)
+
+
+def test_turned_means_step_through_runs_of_evenly_spaced_wavenumbers():
+    # runs of 5: e^{-ikz} by products within a run; the same means as one sine and cosine per k,
+    # to rounding (a few ulp per step)
+    curves, w, _, z = _curves(5)
+    points = np.column_stack([w, np.cos(z), z])
+    ks = np.concatenate([-2.0 + 0.3 * np.arange(5), 6.1 + 0.05 * np.arange(5)])
+    stepped = kernels.turned_means(curves.offsets, points, ks, run=5)
+    assert np.allclose(stepped, kernels.turned_means(curves.offsets, points, ks), rtol=1e-12, atol=1e-12)
+    with pytest.raises(ValueError, match="runs of 3"):
+        kernels.turned_means(curves.offsets, points, ks, run=3)
+
+
+def test_hump_sums_are_the_loop_ramps_sums():
+    # every vertex's hump and ramp from core.fit.migration._loop_ramp (cut short where the fiber's
+    # ramps end inside a hump), summed per (phase, fiber) and per hump slot; rounding only
+    curves, w, r, theta = _curves(6)
+    seg = curves.segment_ids()
+    lo, hi = migration._fiber_ends(curves, theta)
+    lo = lo - np.where(np.arange(len(lo)) % 2, 0.0, 3.0)  # half the fibers' ramps run past their ends
+    s, phases = 0.7, np.linspace(0.0, 2 * np.pi, 8, endpoint=False)
+    sums = migration.hump_sums(curves, r, w, theta, s, phases=8, ends=(lo, hi))
+    whole_humps = cut_humps = 0
+    for q, ph in enumerate(phases):
+        psi = s * theta + ph
+        j, h = migration._loop_ramp(psi, s * (theta - lo[seg]), s * (hi[seg] - theta))
+        d = psi - 2 * np.pi * j
+        whole = np.minimum(np.where(d <= 0, s * (theta - lo[seg]) - d, s * (hi[seg] - theta) + d), np.pi) >= np.pi
+        whole_humps += whole.sum()
+        cut_humps += (~whole).sum()
+        c = np.cos(psi)
+        for i, v in enumerate([w, w * c, w * c * c, w * r, w * r * c]):
+            assert np.allclose(sums.fiber[i, q], np.bincount(seg, v, len(curves)), rtol=1e-12, atol=1e-12)
+        slot = sums.first[q, seg] + j - sums.low[q, seg]
+        for i, v in enumerate([w * h, w * h * c, w * h * c * c, w * h * h, w * h * h * c, w * h * h * c * c,
+                               w * h * r, w * h * r * c]):
+            assert np.allclose(sums.hump[i][slot], np.bincount(slot, v, sums.hump.shape[1])[slot],
+                               rtol=1e-12, atol=1e-12)
+    assert whole_humps > 0 and cut_humps > 0  # both ramps are exercised
 
 
 def test_grid_log_likelihood_is_the_interpolated_mixture():
