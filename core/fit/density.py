@@ -49,8 +49,23 @@ _E = np.e
 
 def _p(R: np.ndarray, eps: float, beta: float) -> np.ndarray:
     """Eq. 1: the rejection-sampling acceptance p(R) = (1 - 2 eps) ((e - e^R)/(e - 1))^beta + eps."""
-    base = np.clip((_E - np.exp(np.clip(R, 0.0, 1.0))) / (_E - 1.0), 0.0, 1.0)
-    return (1.0 - 2.0 * eps) * base ** beta + eps
+    return (1.0 - 2.0 * eps) * _base(R) ** beta + eps
+
+
+def _base(R: np.ndarray) -> np.ndarray:
+    """Eq. 1's (e - e^R) / (e - 1), R clipped to [0, 1]."""
+    return np.clip((_E - np.exp(np.clip(R, 0.0, 1.0))) / (_E - 1.0), 0.0, 1.0)
+
+
+def _p_pairs(R: np.ndarray, eps: np.ndarray, beta: np.ndarray) -> np.ndarray:
+    """:func:`_p` of every pair ``(eps[i], beta[i])`` at the radii ``R``: ``(len(R), pairs)``.
+
+    The same values as ``_p(R[:, None], eps, beta)``, with each power taken
+    once per distinct beta (the grid's 1326 pairs have 39).
+    """
+    betas, which = np.unique(beta, return_inverse=True)
+    powers = _base(R)[:, None] ** betas[None, :]
+    return (1.0 - 2.0 * eps) * powers[:, which] + eps
 
 
 def _q(eps: float, beta: float) -> float:
@@ -101,8 +116,8 @@ _CDF_GRID = np.linspace(0.0, 1.0, 2001)
 def _cdf_rows(R: np.ndarray, eps: np.ndarray, beta: np.ndarray) -> np.ndarray:
     """:func:`radial_cdf` of every pair ``(eps[i], beta[i])`` at ``R``: one row per pair."""
     grid = _CDF_GRID
-    q = (2.0 * _R * _W) @ _p(_R[:, None], eps, beta)
-    pdf = 2.0 * grid[:, None] * _p(grid[:, None], eps, beta) / q
+    q = (2.0 * _R * _W) @ _p_pairs(_R, eps, beta)
+    pdf = 2.0 * grid[:, None] * _p_pairs(grid, eps, beta) / q
     steps = 0.5 * (pdf[1:] + pdf[:-1]) * np.diff(grid)[:, None]
     cdf = np.concatenate([np.zeros((1, len(eps))), np.cumsum(steps, axis=0)])
     cdf /= cdf[-1]
@@ -215,20 +230,51 @@ def _pair_densities(noise: float) -> np.ndarray:
     """Every grid pair's observed density (Eq. 9 with the radius error ``noise``) on ``_LOG_X``.
 
     ``(pairs, len(_LOG_X))``, float32: the grid's likelihoods interpolate it
-    instead of convolving anew at every scale (the table costs one product,
-    with the error's kernel cut where it falls below e^-50 of its peak, ten
-    standard deviations out).
+    instead of convolving anew at every scale. Eq. 1 is linear in eps, so the
+    convolution is taken once per beta (of ``2 R base^beta``) and once for
+    ``2 R``, and every pair's table is their mixture divided by its q; the
+    error's kernel is cut where it falls below e^-50 of its peak, ten
+    standard deviations out (:func:`_cut_noise_kernel`).
     """
     R, w = _error_nodes(noise)
-    weights = (w * 2.0 * R)[:, None] * _pair_p(R) / _pair_q()
-    kernel = _noise_kernel(np.exp(_LOG_X), noise)
-    kernel[kernel * (np.sqrt(2.0 * np.pi) * noise * R) < np.exp(-50.0)] = 0.0
-    return np.ascontiguousarray((sparse.csr_array(kernel) @ weights).T, dtype=np.float32)
+    betas, which = np.unique(_PAIRS[:, 1], return_inverse=True)
+    columns = (w * 2.0 * R)[:, None] * np.column_stack([_base(R)[:, None] ** betas[None, :], np.ones_like(R)])
+    smooth = np.ascontiguousarray((_cut_noise_kernel(np.exp(_LOG_X), noise) @ columns).T)
+    eps = _PAIRS[:, :1]
+    table = ((1.0 - 2.0 * eps) * smooth[which] + eps * smooth[-1]) / _pair_q()[:, None]
+    return table.astype(np.float32)
+
+
+def _cut_noise_kernel(x: np.ndarray, noise: float, cut: float = 10.0) -> sparse.csr_array:
+    """:func:`_noise_kernel` without its entries below ``e^{-cut^2 / 2}`` of the peak, as a sparse matrix.
+
+    Only the quadrature radii within ``cut`` (and a margin) relative errors of
+    each ``x`` are evaluated: the nodes are evenly spaced in log R
+    (:func:`_error_nodes`), so they form a band.
+    """
+    R, _ = _error_nodes(noise)
+    reach = (cut + 1.0) * noise
+    if reach >= 1.0:  # a band in log R needs R > x / (1 + reach) > 0 to cover the kernel's support
+        band = np.tile(np.arange(len(R)), (len(x), 1))
+    else:
+        lo, step = np.log(R[0]), np.log(R[-1] / R[0]) / max(len(R) - 1, 1)
+        first = np.floor((np.log(x) - np.log1p(reach) - lo) / step).astype(np.int64) - 1
+        last = np.ceil((np.log(x) - np.log1p(-reach) - lo) / step).astype(np.int64) + 1
+        first, last = np.clip(first, 0, len(R) - 1), np.clip(last, 0, len(R) - 1)
+        band = first[:, None] + np.arange(int(np.max(last - first)) + 1)[None, :]
+        band = np.where(band <= last[:, None], band, -1)
+    cols = np.maximum(band, 0)
+    z = (x[:, None] / R[cols] - 1.0) / noise
+    value = np.exp(-0.5 * z * z) / (np.sqrt(2.0 * np.pi) * noise * R[cols])
+    floor = np.exp(-0.5 * cut ** 2)
+    keep = (band >= 0) & (value != 0.0) & ~(value * (np.sqrt(2.0 * np.pi) * noise * R[cols]) < floor)
+    rows = np.broadcast_to(np.arange(len(x))[:, None], band.shape)
+    return sparse.csr_array((value[keep], (rows[keep], cols[keep])), shape=(len(x), len(R)))
 
 
 def _pair_p(R: np.ndarray) -> np.ndarray:
     """Eq. 1 of every grid pair at the radii ``R``: ``(len(R), pairs)``."""
-    return _p(R[:, None], _PAIRS[:, 0], _PAIRS[:, 1])
+    return _p_pairs(R, _PAIRS[:, 0], _PAIRS[:, 1])
 
 
 @cache
