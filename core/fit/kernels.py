@@ -63,17 +63,23 @@ def grid_errors(offsets, w, r, theta, s, r_mins, phases):
         return _grid_errors(offsets, w, r, theta, float(s), r_mins, phases)
 
 
-def humps_nnls(A, a, B, C, b, first, count, min_gain, separable, iterations):
-    """(R_i, c_j) of the loop model's non-negative least squares (:func:`_humps_nnls`).
+def humps_fit(fiber, hump, allowed, rr, first, c0, c1, min_gain, separable, iterations):
+    """Every (phase, fiber)'s R_i, error and hump gains of the loop model at one R_min (:func:`_humps_fit`).
 
     Parameters
     ----------
-    A, a : ndarray
-        Per (phase, fiber) task ``t``, the normal equation ``A R + sum_j B_j c_j = a``.
-    B, C, b : ndarray
-        Per hump ``j``, the normal equation ``B_j R + C_j c_j = b_j``.
-    first, count : ndarray of int
-        Each task's humps are ``first[t]:first[t] + count[t]``.
+    fiber : ndarray, shape (5, phases, fibers)
+        The per-fiber sums of :func:`hump_sums`.
+    hump : ndarray, shape (8, humps)
+        The per-hump sums of :func:`hump_sums`.
+    allowed : ndarray of bool
+        The humps that may carry a loop.
+    rr : ndarray
+        Every fiber's weighted sum of ``r^2``.
+    first : ndarray of int, shape (phases, fibers)
+        Each (phase, fiber)'s first hump slot; its humps run to the next one's.
+    c0, c1 : float
+        Eq. 3's ``(1 + R_min) / 2`` and ``(1 - R_min) / 2``.
     min_gain : float
         Humps below ``min_gain R_i`` are dropped and R_i solved again.
     separable : float
@@ -83,15 +89,16 @@ def humps_nnls(A, a, B, C, b, first, count, min_gain, separable, iterations):
 
     Returns
     -------
-    R : ndarray
-        R_i per task.
-    c : ndarray
-        c_j per hump.
+    error, R : ndarray, shape (phases, fibers)
+        The squared error and R_i of every (phase, fiber).
+    gain : ndarray
+        Every hump's gain ``c_j / R_i``.
     """
     with _LAUNCH:
-        return _humps_nnls(A, a, B, C, b, first, count, float(min_gain), float(separable), int(iterations))
+        return _humps_fit(fiber, hump, allowed, rr, np.ascontiguousarray(first.ravel()), float(c0), float(c1),
+                          float(min_gain), float(separable), int(iterations))
 
-__all__ = ["grid_errors", "humps_nnls", "hump_sums", "orbit_sums", "orbit_residual", "turned_means",
+__all__ = ["grid_errors", "humps_fit", "hump_sums", "orbit_sums", "orbit_residual", "turned_means",
            "grid_log_likelihood"]
 
 
@@ -167,38 +174,56 @@ def _grid_errors(offsets, w, r, theta, s, r_mins, phases):  # pragma: no cover -
 
 
 @njit(cache=True, parallel=True)
-def _humps_nnls(A, a, B, C, b, first, count, min_gain, separable, iterations):  # pragma: no cover
-    """(R_i, c_j) of the loop model's non-negative least squares, one (phase, fiber) per task.
+def _humps_fit(fiber, hump, allowed, rr, first, c0, c1, min_gain, separable, iterations):  # pragma: no cover
+    """The loop model's non-negative least squares at one R_min, one (phase, fiber) per task.
 
-    ``A``, ``a`` per (phase, fiber) ``t``; ``B``, ``C``, ``b`` per hump, the humps
-    of ``t`` being ``first[t]:first[t] + count[t]``. The method is that of
-    :func:`core.fit.migration._humps_nnls` (Newton's method on the slope of the
-    error in R_i with the active humps eliminated; then the humps below
-    ``min_gain R_i``, or all of a fiber's when its R_i keeps less than
-    ``separable`` of its weight, are dropped and R_i solved again).
+    With ``m = c0 + c1 cos psi`` the task's normal equations are ``A R + sum_j B_j c_j = a``
+    and ``B_j R + C_j c_j = b_j`` per hump ``j`` (``C_j`` zero where a hump may not carry a
+    loop), their coefficients quadratic forms in (c0, c1) of the sums. The method is that of
+    :func:`core.fit.migration._solve_humps` (Newton's method on the slope of the error in R_i
+    with the active humps eliminated; then the humps below ``min_gain R_i``, or all of a
+    fiber's when its R_i keeps less than ``separable`` of its weight, are dropped and R_i
+    solved again); then the task's squared error and every hump's gain ``c_j / R_i``.
     """
-    N = len(A)
+    P, n = fiber.shape[1], fiber.shape[2]
+    N = P * n
+    H = hump.shape[1]
+    err = np.empty(N)
     R = np.zeros(N)
-    c = np.zeros(len(B))
+    gain = np.zeros(H)
     # per-hump scratch, each task on its own humps' slots
-    BC = np.zeros(len(B))
-    bC = np.zeros(len(B))
-    free = np.zeros(len(B))
-    allowed = C > 0
-    active = np.zeros(len(B), np.bool_)
+    B = np.empty(H)
+    C = np.empty(H)
+    b = np.empty(H)
+    BC = np.zeros(H)
+    bC = np.zeros(H)
+    free = np.zeros(H)
+    ok = np.zeros(H, np.bool_)
+    active = np.zeros(H, np.bool_)
+    cc = c0 * c0
+    cs = 2 * c0 * c1
+    ss = c1 * c1
     for t in prange(N):
+        q = t // n
+        f = t - q * n
         lo = first[t]
-        hi = lo + count[t]
-        Ap = A[t] if A[t] > 0 else 1.0
+        hi = first[t + 1] if t + 1 < N else H
+        At = cc * fiber[0, q, f] + cs * fiber[1, q, f] + ss * fiber[2, q, f]
+        at = c0 * fiber[3, q, f] + c1 * fiber[4, q, f]
         for j in range(lo, hi):
-            if allowed[j]:
+            B[j] = cc * hump[0, j] + cs * hump[1, j] + ss * hump[2, j]
+            C[j] = (cc * hump[3, j] + cs * hump[4, j] + ss * hump[5, j]) * allowed[j]
+            b[j] = c0 * hump[6, j] + c1 * hump[7, j]
+            ok[j] = C[j] > 0
+            if ok[j]:
                 BC[j] = B[j] / C[j]
                 bC[j] = b[j] / C[j]
+        Ap = At if At > 0 else 1.0
         Rt = 0.0
         for _ in range(iterations):
             for j in range(lo, hi):
-                active[j] = allowed[j]
-            S = A[t]
+                active[j] = ok[j]
+            S = At
             for _k in range(iterations):
                 sbb = 0.0
                 sbb2 = 0.0
@@ -206,12 +231,12 @@ def _humps_nnls(A, a, B, C, b, first, count, min_gain, separable, iterations):  
                     if active[j]:
                         sbb += BC[j] * B[j]
                         sbb2 += BC[j] * b[j]
-                S = A[t] - sbb
-                Rt = max((a[t] - sbb2) / (S if S > 0 else 1.0), 0.0)
+                S = At - sbb
+                Rt = max((at - sbb2) / (S if S > 0 else 1.0), 0.0)
                 same = True
                 for j in range(lo, hi):
                     free[j] = bC[j] - Rt * BC[j]
-                    now = allowed[j] and free[j] > 0
+                    now = ok[j] and free[j] > 0
                     if now != active[j]:
                         same = False
                     active[j] = now
@@ -221,14 +246,20 @@ def _humps_nnls(A, a, B, C, b, first, count, min_gain, separable, iterations):  
             weak = S <= separable * Ap
             for j in range(lo, hi):
                 if active[j] and (free[j] < min_gain * Rt or weak):
-                    allowed[j] = False
+                    ok[j] = False
                     drop = True
             if not drop:
                 break
         R[t] = Rt
+        cb = cB = ccC = 0.0
         for j in range(lo, hi):
-            c[j] = max(free[j], 0.0) if active[j] else 0.0
-    return R, c
+            c = max(free[j], 0.0) if active[j] else 0.0
+            cb += c * b[j]
+            cB += c * B[j]
+            ccC += c * c * C[j]
+            gain[j] = c / max(Rt, 1e-12)
+        err[t] = rr[f] - 2 * (Rt * at + cb) + Rt * Rt * At + 2 * Rt * cB + ccC
+    return err.reshape(P, n), R.reshape(P, n), gain
 
 
 def hump_sums(offsets, w, r, theta, lo, hi, s, phases, first, low, humps):

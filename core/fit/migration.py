@@ -288,14 +288,13 @@ class HumpSums:
     only, those its vertices lie on (a piece of a broken fiber covers a few
     of the sample's humps, so holding every fiber's every hump would grow
     with pieces times length): hump ``j`` of fiber ``seg`` at phase ``q`` is
-    ``first[q, seg] + j - low[q, seg]``, and ``hump_fiber`` is each hump's
-    ``q * fibers + seg``. The sums are taken by :func:`core.fit.kernels.hump_sums`.
+    ``first[q, seg] + j - low[q, seg]``, and the humps of (q, seg) run to the
+    next one's first. The sums are taken by :func:`core.fit.kernels.hump_sums`.
     """
 
     phases: np.ndarray
     fiber: np.ndarray
     hump: np.ndarray
-    hump_fiber: np.ndarray
     first: np.ndarray
     low: np.ndarray
     peak: np.ndarray
@@ -371,8 +370,7 @@ def hump_sums(curves: Curves, r: np.ndarray, w: np.ndarray, theta: np.ndarray, s
     first = np.cumsum(count).reshape(count.shape) - count
     fiber, hump, peak, whole = kernels.hump_sums(curves.offsets, w, r, theta, lo, hi, s, grid, first, low,
                                                  int(count.sum()))
-    return HumpSums(phases=grid, fiber=fiber, hump=hump,
-                    hump_fiber=np.repeat(np.arange(count.size), count.ravel()), first=first, low=low,
+    return HumpSums(phases=grid, fiber=fiber, hump=hump, first=first, low=low,
                     peak=peak, whole=whole, rr=np.bincount(seg, w * r * r, n))
 
 
@@ -382,44 +380,27 @@ def hump_sums(curves: Curves, r: np.ndarray, w: np.ndarray, theta: np.ndarray, s
 _SEPARABLE = 0.15
 
 
-def _humps_nnls(A, a, B, C, b, fib, min_gain: float, iterations: int) -> tuple[np.ndarray, np.ndarray]:
-    """(R_i, c_j) of the non-negative least squares, for every fiber of every phase at once.
-
-    The normal equations are ``A R + sum_j B_j c_j = a`` and ``B_j R + C_j c_j = b_j``
-    (each hump column only overlaps its fiber's R_i column, ``fib`` maps humps
-    to fibers). Given R_i every ``c_j = max(0, (b_j - B_j R_i) / C_j)``, so the
-    error is a convex piecewise quadratic in R_i alone, and Newton's method on
-    its slope (the active humps' ``c_j`` eliminated, R_i exact) reaches the
-    optimum in a few steps, at most ``iterations``. Then the humps below
-    ``min_gain R_i``, and those of a fiber whose R_i they could stand in for
-    (see ``_SEPARABLE``), are dropped and R_i solved again, until none is.
-    """
-    counts = np.bincount(fib, minlength=len(A))
-    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    return kernels.humps_nnls(A, a, B, C, b, first, counts, min_gain, _SEPARABLE, iterations)
-
-
 def _solve_humps(sums: HumpSums, r_min: float, min_peak: float, min_gain: float,
                  iterations: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Best phase per fiber: (error, R_i, phase index, every phase's gain per hump) for one R_min."""
+    """Best phase per fiber: (error, R_i, phase index, every phase's gain per hump) for one R_min.
+
+    The normal equations are ``A R + sum_j B_j c_j = a`` and ``B_j R + C_j c_j = b_j``
+    (each hump column only overlaps its fiber's R_i column). Given R_i every
+    ``c_j = max(0, (b_j - B_j R_i) / C_j)``, so the error is a convex piecewise
+    quadratic in R_i alone, and Newton's method on its slope (the active humps'
+    ``c_j`` eliminated, R_i exact) reaches the optimum in a few steps, at most
+    ``iterations``. Then the humps below ``min_gain R_i``, and those of a fiber
+    whose R_i they could stand in for (see ``_SEPARABLE``), are dropped and R_i
+    solved again, until none is. Every fiber of every phase at once
+    (:func:`core.fit.kernels.humps_fit`); each fiber keeps its phase of least error.
+    """
     c0, c1 = 0.5 * (1.0 + r_min), 0.5 * (1.0 - r_min)
-    n = len(sums.rr)
-    S1, Sc, Scc, Sr, Src = (v.ravel() for v in sums.fiber)
-    H, Hc, Hcc, HH, HHc, HHcc, Hr, Hrc = sums.hump
-    A = c0 * c0 * S1 + 2 * c0 * c1 * Sc + c1 * c1 * Scc
-    a = c0 * Sr + c1 * Src
-    B = c0 * c0 * H + 2 * c0 * c1 * Hc + c1 * c1 * Hcc
-    C = (c0 * c0 * HH + 2 * c0 * c1 * HHc + c1 * c1 * HHcc) * ((sums.peak >= min_peak) & sums.whole)
-    b = c0 * Hr + c1 * Hrc
-    fib = sums.hump_fiber
-    R, c = _humps_nnls(A, a, B, C, b, fib, min_gain, iterations)
-    N = len(A)
-    err = (np.tile(sums.rr, len(sums.phases)) - 2 * (R * a + np.bincount(fib, c * b, N)) + R * R * A
-           + 2 * R * np.bincount(fib, c * B, N) + np.bincount(fib, c * c * C, N)).reshape(-1, n)
+    allowed = (sums.peak >= min_peak) & sums.whole
+    err, R, gains = kernels.humps_fit(sums.fiber, sums.hump, allowed, sums.rr, sums.first, c0, c1, min_gain,
+                                      _SEPARABLE, iterations)
     best = np.argmin(err, axis=0)
-    cols = np.arange(n)
-    return (np.maximum(err[best, cols], 0.0), R.reshape(-1, n)[best, cols], best,
-            c / np.maximum(R[fib], 1e-12))
+    cols = np.arange(len(sums.rr))
+    return np.maximum(err[best, cols], 0.0), R[best, cols], best, gains
 
 
 def _humps_at(curves: Curves, theta: np.ndarray, s: float, sums: HumpSums, r_min: float, min_peak: float,
@@ -449,7 +430,7 @@ def fit_loop_humps(curves: Curves, r: np.ndarray, w: np.ndarray, theta: np.ndarr
     fiber, a loop looks like migration to Eq. 8 alone (``R_i`` too large,
     ``R_min`` too low); with the bumps in the model it does not. For each
     phase of a grid the non-negative least squares is solved exactly
-    (:func:`_humps_nnls`), and each fiber keeps its best phase. Only humps
+    (:func:`_solve_humps`), and each fiber keeps its best phase. Only humps
     whose centre the fiber covers and whose largest radius reaches
     ``min_peak`` may carry a loop: the generator lifts interior maxima, and
     it draws loop peaks around the ply edge, so a bump well inside the ply is
