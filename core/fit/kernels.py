@@ -98,8 +98,8 @@ def humps_fit(fiber, hump, allowed, rr, first, c0, c1, min_gain, separable, iter
         return _humps_fit(fiber, hump, allowed, rr, np.ascontiguousarray(first.ravel()), float(c0), float(c1),
                           float(min_gain), float(separable), int(iterations))
 
-__all__ = ["grid_errors", "humps_fit", "hump_sums", "orbit_sums", "orbit_residual", "turned_means",
-           "grid_log_likelihood"]
+__all__ = ["grid_errors", "humps_fit", "hump_sums", "orbit_sums", "orbit_schur", "orbit_errors",
+           "orbit_residual", "turned_means", "grid_log_likelihood"]
 
 
 @njit(cache=True, parallel=True)
@@ -124,6 +124,8 @@ def _grid_errors(offsets, w, r, theta, s, r_mins, phases):  # pragma: no cover -
         u = np.empty(npk)
         vv = np.empty(npk)
         ww = np.empty(npk)
+        ev = np.empty(npk)
+        rq = np.empty(npk)
         g00 = g01 = g02 = g11 = g12 = g22 = 0.0
         h0 = h1 = h2 = rr = 0.0
         for v in range(offsets[f], offsets[f + 1]):
@@ -155,21 +157,21 @@ def _grid_errors(offsets, w, r, theta, s, r_mins, phases):  # pragma: no cover -
             d0 = c0 * c0 * g00
             d1 = c1 * c1
             d2 = 2.0 * c0 * c1
-            best = np.inf
-            bq = 0
-            br = 0.0
+            # every phase's error first (a loop without branches, which the compiler vectorises),
+            # then the first of the least
             for q in range(npk):
                 num = n0 + c1 * u[q]
                 den = max(d0 + d1 * vv[q] + d2 * ww[q], 1e-300)
                 radius = max(num / den, 0.0)
-                e = max(rr - 2.0 * radius * num + radius * radius * den, 0.0)
-                if e < best:
-                    best = e
+                ev[q] = max(rr - 2.0 * radius * num + radius * radius * den, 0.0)
+                rq[q] = radius
+            bq = 0
+            for q in range(1, npk):
+                if ev[q] < ev[bq]:
                     bq = q
-                    br = radius
-            err[i, f] = best
+            err[i, f] = ev[bq]
             arg[i, f] = bq
-            rad[i, f] = br
+            rad[i, f] = rq[bq]
     return err, arg, rad
 
 
@@ -442,6 +444,151 @@ def orbit_residual(offsets, z, w, turn, vertex, k, q, x, beta):
     """
     with _LAUNCH:
         return _orbit_residual(offsets, z, w, turn, vertex, float(k), float(q), x, beta)
+
+
+def orbit_schur(sums, weight):
+    """The orbit fit's per-fiber 2 x 2 blocks eliminated: the global system of the orbit fit.
+
+    Parameters
+    ----------
+    sums : ndarray of complex, shape (fibers, 22)
+        :func:`orbit_sums`.
+    weight : ndarray
+        Every fiber's weight in the fit.
+
+    Returns
+    -------
+    inv : ndarray of complex, shape (fibers, 2, 2)
+        The inverse of every fiber's orbit Gram block (regularised by 1e-9 of its vertices).
+    inv_gd : ndarray of complex, shape (fibers, 2, 3)
+        That inverse times the fiber's orbit-global block.
+    inv_gw : ndarray of complex, shape (fibers, 2)
+        That inverse times the fiber's orbit-data sums.
+    system : ndarray of complex, shape (4, 4)
+        The Schur complement of the global unknowns with the orbit-mean constraint's row and
+        column (its diagonal entry without the slack).
+    rhs : ndarray of complex, shape (4,)
+        Its right-hand side.
+
+    See :mod:`core.fit.orbits` for the model and its constraint.
+    """
+    return _orbit_schur(sums, np.ascontiguousarray(weight, np.float64))
+
+
+def orbit_errors(sums, inv, inv_gd, inv_gw, x, nu):
+    """Every fiber's orbit terms and squared error, given the global unknowns (:func:`_orbit_errors`).
+
+    Parameters
+    ----------
+    sums : ndarray of complex, shape (fibers, 22)
+        :func:`orbit_sums`.
+    inv, inv_gd, inv_gw : ndarray of complex
+        As returned by :func:`orbit_schur`.
+    x : ndarray of complex, shape (3,)
+        The global unknowns (axis line and helix).
+    nu : complex
+        The orbit-mean constraint's multiplier.
+
+    Returns
+    -------
+    beta : ndarray of complex, shape (fibers, 2)
+        Every fiber's orbit terms.
+    per_fiber : ndarray
+        Every fiber's squared residual, from its Gram sums.
+    """
+    return _orbit_errors(sums, inv, inv_gd, inv_gw, np.ascontiguousarray(x, np.complex128), complex(nu))
+
+
+@njit(cache=True)
+def _orbit_schur(sums, weight):  # pragma: no cover - compiled
+    """Per fiber: the 2 x 2 orbit block's inverse and its products; summed over the fibers (weights
+    ``weight``): ``D^H D - D^H G (G^H G)^-1 G^H D`` and its right-hand side, with the row and column
+    of the constraint ``sum_f n_f A_f = 0`` (docs: :mod:`core.fit.orbits`)."""
+    F = sums.shape[0]
+    inv = np.empty((F, 2, 2), np.complex128)
+    inv_gd = np.empty((F, 2, 3), np.complex128)
+    inv_gw = np.empty((F, 2), np.complex128)
+    dd = np.zeros((3, 3), np.complex128)
+    red = np.zeros((3, 3), np.complex128)
+    dw = np.zeros(3, np.complex128)
+    red_w = np.zeros(3, np.complex128)
+    v = np.zeros(3, np.complex128)
+    c = 0.0
+    gval = 0j
+    for f in range(F):
+        o = sums[f]
+        n = o[9].real
+        ridge = 1e-9 * max(n, 1.0)
+        a00 = n + ridge
+        a01 = o[0]
+        a10 = np.conj(o[0])
+        det = a00 * a00 - a01 * a10
+        i00 = a00 / det
+        i01 = -a01 / det
+        i10 = -a10 / det
+        i11 = a00 / det
+        inv[f, 0, 0] = i00
+        inv[f, 0, 1] = i01
+        inv[f, 1, 0] = i10
+        inv[f, 1, 1] = i11
+        for b in range(3):
+            inv_gd[f, 0, b] = i00 * o[1 + b] + i01 * o[4 + b]
+            inv_gd[f, 1, b] = i10 * o[1 + b] + i11 * o[4 + b]
+        inv_gw[f, 0] = i00 * o[7] + i01 * o[8]
+        inv_gw[f, 1] = i10 * o[7] + i11 * o[8]
+        wf = weight[f]
+        for a in range(3):
+            dw[a] += wf * o[18 + a]
+            red_w[a] += wf * (np.conj(o[1 + a]) * inv_gw[f, 0] + np.conj(o[4 + a]) * inv_gw[f, 1])
+            v[a] += wf * n * inv_gd[f, 0, a]
+            for b in range(3):
+                dd[a, b] += wf * o[9 + 3 * a + b]
+                red[a, b] += wf * (np.conj(o[1 + a]) * inv_gd[f, 0, b] + np.conj(o[4 + a]) * inv_gd[f, 1, b])
+        c += wf * n * n * i00.real
+        gval += wf * n * inv_gw[f, 0]
+    system = np.zeros((4, 4), np.complex128)
+    rhs = np.zeros(4, np.complex128)
+    for a in range(3):
+        for b in range(3):
+            system[a, b] = dd[a, b] - red[a, b]
+        system[a, 3] = -np.conj(v[a])
+        system[3, a] = v[a]
+        rhs[a] = dw[a] - red_w[a]
+    system[3, 3] = c
+    rhs[3] = gval
+    return inv, inv_gd, inv_gw, system, rhs
+
+
+@njit(cache=True)
+def _orbit_errors(sums, inv, inv_gd, inv_gw, x, nu):  # pragma: no cover - compiled
+    """Per fiber ``beta = inv_gw - inv_gd x - inv[:, 0] n nu`` and ``|w - G beta - D x|^2`` expanded
+    over the Gram sums (``G^H G`` without its ridge)."""
+    F = sums.shape[0]
+    beta = np.empty((F, 2), np.complex128)
+    per = np.empty(F)
+    for f in range(F):
+        o = sums[f]
+        n = o[9].real
+        for a in range(2):
+            gdx = inv_gd[f, a, 0] * x[0] + inv_gd[f, a, 1] * x[1] + inv_gd[f, a, 2] * x[2]
+            beta[f, a] = inv_gw[f, a] - gdx - inv[f, a, 0] * (n * nu)
+        b0 = beta[f, 0]
+        b1 = beta[f, 1]
+        e = o[21].real
+        bw = np.conj(b0) * o[7] + np.conj(b1) * o[8]
+        xw = o[18] * np.conj(x[0]) + o[19] * np.conj(x[1]) + o[20] * np.conj(x[2])
+        e -= 2.0 * (bw + xw).real
+        e += (np.conj(b0) * (n * b0 + o[0] * b1) + np.conj(b1) * (np.conj(o[0]) * b0 + n * b1)).real
+        gx0 = o[1] * x[0] + o[2] * x[1] + o[3] * x[2]
+        gx1 = o[4] * x[0] + o[5] * x[1] + o[6] * x[2]
+        e += 2.0 * (np.conj(b0) * gx0 + np.conj(b1) * gx1).real
+        xdx = 0j
+        for a in range(3):
+            for b in range(3):
+                xdx += np.conj(x[a]) * o[9 + 3 * a + b] * x[b]
+        e += xdx.real
+        per[f] = e
+    return beta, per
 
 
 @njit(cache=True, inline="always")

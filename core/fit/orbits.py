@@ -81,61 +81,18 @@ class _Orbits:
         every vertex's residual is computed too (``self.residual``, a second
         pass) and the per-fiber errors are summed from it.
         """
-        f = weight
         sums = kernels.orbit_sums(self.offsets, self.z, self.w, self.turn, self.vertex, k, q)
-        n = sums[:, 9].real
-        # per-fiber Gram blocks (Hermitian): G^H G, G^H D, G^H w; and the global D^H D, D^H w
-        gram = np.empty((self.n, 2, 2), np.complex128)
-        gram[:, 0, 0] = n
-        gram[:, 1, 1] = n
-        gram[:, 0, 1] = sums[:, 0]
-        gram[:, 1, 0] = np.conj(gram[:, 0, 1])
-        gg = gram + 1e-9 * np.maximum(n, 1)[:, None, None] * np.eye(2)
-        gd = sums[:, 1:7].reshape(self.n, 2, 3)
-        gw = sums[:, 7:9]
-        dd_f = sums[:, 9:18].reshape(self.n, 3, 3)
-        dw_f = sums[:, 18:21]
-        dd = np.einsum("f,fab->ab", f, dd_f)
-        dw = f @ dw_f
-        inv = _inverse(gg)
-        inv_gd = inv @ gd
-        inv_gw = np.einsum("fab,fb->fa", inv, gw)
-        gd_h = np.conj(np.transpose(gd, (0, 2, 1)))
-        M = dd - np.einsum("f,fab,fbc->ac", f, gd_h, inv_gd)
-        b = dw - np.einsum("f,fab,fb->a", f, gd_h, inv_gw)
-        # constraint: sum_f n_f A_f = 0 (A_f = first per-fiber unknown), by a Lagrange multiplier
-        v = np.einsum("f,fb->b", f * n, inv_gd[:, 0, :])
-        c = float(np.sum(f * n * n * inv[:, 0, 0].real))
-        gval = np.sum(f * n * inv_gw[:, 0])
-        system = np.zeros((4, 4), np.complex128)
-        system[:3, :3] = M
-        system[:3, 3] = -np.conj(v)
-        system[3, :3] = v
-        system[3, 3] = c + slack
-        sol = np.linalg.solve(system, np.concatenate([b, [gval]]))
+        # the per-fiber 2 x 2 blocks eliminated; the constraint sum_f n_f A_f = 0 (A_f the first
+        # per-fiber unknown) by a Lagrange multiplier, in the fourth row and column
+        inv, inv_gd, inv_gw, system, rhs = kernels.orbit_schur(sums, weight)
+        system[3, 3] += slack
+        sol = np.linalg.solve(system, rhs)
         x, nu = sol[:3], sol[3]
-        beta = inv_gw - np.einsum("fab,b->fa", inv_gd, x) - inv[:, :, 0] * (n * nu)[:, None]
+        beta, per_fiber = kernels.orbit_errors(sums, inv, inv_gd, inv_gw, x, nu)
         if residual:
             self.residual, per_fiber = kernels.orbit_residual(
-                self.offsets, self.z, self.w, self.turn, self.vertex, k, q, x, np.ascontiguousarray(beta))
-        else:
-            # |w - G beta - D x|^2 per fiber, expanded over the Gram sums
-            gx = gd @ x
-            per_fiber = (sums[:, 21].real
-                         - 2.0 * np.real(np.sum(np.conj(beta) * gw, axis=1) + dw_f @ np.conj(x))
-                         + np.real(np.einsum("fa,fab,fb->f", np.conj(beta), gram, beta))
-                         + 2.0 * np.real(np.sum(np.conj(beta) * gx, axis=1))
-                         + np.real(np.einsum("a,fab,b->f", np.conj(x), dd_f, x)))
-        return float(np.sum(f * per_fiber)), x, per_fiber, beta[:, 0]
-
-
-def _inverse(m: np.ndarray) -> np.ndarray:
-    """The inverses of a stack of 2 x 2 matrices (the per-fiber Gram blocks, never singular)."""
-    det = m[:, 0, 0] * m[:, 1, 1] - m[:, 0, 1] * m[:, 1, 0]
-    out = np.empty_like(m)
-    out[:, 0, 0], out[:, 1, 1] = m[:, 1, 1] / det, m[:, 0, 0] / det
-    out[:, 0, 1], out[:, 1, 0] = -m[:, 0, 1] / det, -m[:, 1, 0] / det
-    return out
+                self.offsets, self.z, self.w, self.turn, self.vertex, k, q, x, beta)
+        return float(np.sum(weight * per_fiber)), x, per_fiber, beta[:, 0]
 
 
 def fit_orbits(fibers: Curves, ply: np.ndarray, helix: PlyHelix, rounds: int = 2,
