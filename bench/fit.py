@@ -9,10 +9,12 @@ the damaged 2 cm yarn of 4 x 110 fibers is the real-sized scan the speed
 goal is set on (at most 15 s wall on two cores). ``--references`` adds the
 nine reference yarns. Every fit runs in a fresh process, so the peak
 resident memory printed is that fit's (the interpreter and its libraries,
-about 150 MB, included). Per row: vertices, curves, seconds per stage
-(core.fit.STAGES), wall and CPU seconds of the fit (CPU summed over its
-threads), CPU microseconds per vertex and the peak memory; the load average
-before and after, since on a shared machine wall time depends on it.
+about 150 MB, included). Per row: vertices, curves, wall / CPU seconds per
+stage (core.fit.STAGES; CPU summed over the fit's threads, read when the
+stage reports itself done), wall and CPU seconds of the fit, CPU
+microseconds per vertex and the peak memory; the load average before and
+after, since on a shared machine wall time depends on it and CPU seconds
+far less.
 """
 
 from __future__ import annotations
@@ -26,6 +28,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -70,11 +74,19 @@ def _fit_one(path: str) -> None:
     """Child process: fit the pickled fibers, print one line of figures."""
     with open(path, "rb") as fh:
         fibers = pickle.load(fh)
-    wall, cpu = time.perf_counter(), time.process_time()
-    res = fit_yarn(MeasuredSample(fibers), FitOptions())
-    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    done: dict[str, float] = {}
+
+    def progress(stage: str, fraction: float) -> None:
+        if fraction >= 1.0:  # the last such call of a stage is the pipeline's own, as it ends
+            done[stage] = time.process_time()
+
+    wall, start = time.perf_counter(), time.process_time()
+    res = fit_yarn(MeasuredSample(fibers), FitOptions(), progress=progress)
+    wall, cpu = time.perf_counter() - wall, time.process_time() - start
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    cells = " ".join(f"{res.timings.get(s, 0.0):9.2f}" for s in STAGES)
+    ends = [done[s] for s in STAGES]
+    stage_cpu = np.diff([start, *ends])
+    cells = " ".join(f"{res.timings[s]:5.2f}/{c:<5.2f}" for s, c in zip(STAGES, stage_cpu))
     print(f"{fibers.n_points:9d} {len(fibers):7d} {cells} {wall:8.2f} {cpu:8.2f} "
           f"{1e6 * cpu / fibers.n_points:7.1f} {peak:7.0f}", flush=True)
 
@@ -91,7 +103,8 @@ def main() -> None:
     rows = _rows(args.references)
     keep = range(len(rows)) if args.rows is None else [int(i) for i in args.rows.split(",")]
     print(f"load average {' '.join(f'{x:.1f}' for x in os.getloadavg())}, {os.cpu_count()} cores")
-    print(f"{'#':>2s} {'yarn':24s} {'vertices':>9s} {'curves':>7s} " + " ".join(f"{s:>9s}" for s in STAGES)
+    print("per stage: wall / CPU seconds")
+    print(f"{'#':>2s} {'yarn':24s} {'vertices':>9s} {'curves':>7s} " + " ".join(f"{s:>11s}" for s in STAGES)
           + f" {'wall s':>8s} {'CPU s':>8s} {'us/vtx':>7s} {'peak MB':>7s}", flush=True)
     with tempfile.TemporaryDirectory() as tmp:
         for i in keep:
