@@ -10,8 +10,8 @@ goal is set on (at most 15 s wall on two cores). ``--references`` adds the
 nine reference yarns. Every fit runs in a fresh process, so the peak
 resident memory printed is that fit's (the interpreter and its libraries,
 about 150 MB, included). Per row: vertices, curves, wall / CPU seconds per
-stage (core.fit.STAGES; CPU summed over the fit's threads, read when the
-stage reports itself done), wall and CPU seconds of the fit, CPU
+stage (core.fit.STAGES; CPU summed over the fit's threads,
+``FitResult.cpu_seconds``), wall and CPU seconds of the fit, CPU
 microseconds per vertex and the peak memory; the load average before and
 after, since on a shared machine wall time depends on it and CPU seconds
 far less.
@@ -28,8 +28,6 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-
-import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -74,19 +72,11 @@ def _fit_one(path: str) -> None:
     """Child process: fit the pickled fibers, print one line of figures."""
     with open(path, "rb") as fh:
         fibers = pickle.load(fh)
-    done: dict[str, float] = {}
-
-    def progress(stage: str, fraction: float) -> None:
-        if fraction >= 1.0:  # the last such call of a stage is the pipeline's own, as it ends
-            done[stage] = time.process_time()
-
-    wall, start = time.perf_counter(), time.process_time()
-    res = fit_yarn(MeasuredSample(fibers), FitOptions(), progress=progress)
-    wall, cpu = time.perf_counter() - wall, time.process_time() - start
+    wall, cpu = time.perf_counter(), time.process_time()
+    res = fit_yarn(MeasuredSample(fibers), FitOptions())
+    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    ends = [done[s] for s in STAGES]
-    stage_cpu = np.diff([start, *ends])
-    cells = " ".join(f"{res.timings[s]:5.2f}/{c:<5.2f}" for s, c in zip(STAGES, stage_cpu))
+    cells = " ".join(f"{res.timings[s]:5.2f}/{res.cpu_seconds[s]:<5.2f}" for s in STAGES)
     print(f"{fibers.n_points:9d} {len(fibers):7d} {cells} {wall:8.2f} {cpu:8.2f} "
           f"{1e6 * cpu / fibers.n_points:7.1f} {peak:7.0f}", flush=True)
 

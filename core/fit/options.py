@@ -64,9 +64,12 @@ class FitResult:
     """What :func:`core.fit.fit_yarn` returns.
 
     ``report`` is JSON-serialisable (per-stage residuals and diagnostics, see
-    :mod:`core.fit.report`); ``timings`` holds seconds per stage.
+    :mod:`core.fit.report`); ``timings`` holds seconds per stage, and
+    ``cpu_seconds`` the CPU seconds of the process per stage (all its
+    threads: the kernels' and any other work the process does meanwhile).
     """
 
     params: YarnParams
     report: dict = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
+    cpu_seconds: dict[str, float] = field(default_factory=dict)

@@ -64,16 +64,19 @@ class _Clock:
     def __init__(self, progress: Progress | None):
         self.progress = progress
         self.timings: dict[str, float] = {}
+        self.cpu: dict[str, float] = {}
         self._t = time.perf_counter()
+        self._cpu = time.process_time()
 
     def step(self, stage: str, fraction: float) -> None:
         if self.progress is not None:
             self.progress(stage, float(fraction))
 
     def done(self, stage: str) -> None:
-        now = time.perf_counter()
+        now, cpu = time.perf_counter(), time.process_time()
         self.timings[stage] = self.timings.get(stage, 0.0) + now - self._t
-        self._t = now
+        self.cpu[stage] = self.cpu.get(stage, 0.0) + cpu - self._cpu
+        self._t, self._cpu = now, cpu
         self.step(stage, 1.0)
 
 
@@ -93,7 +96,8 @@ def fit_yarn(samples: MeasuredSample | Sequence[MeasuredSample], options: FitOpt
     Returns
     -------
     FitResult
-        The fitted parameters, the JSON report of every stage and the seconds per stage.
+        The fitted parameters, the JSON report of every stage and the seconds and CPU
+        seconds per stage.
 
     Raises
     ------
@@ -110,7 +114,8 @@ def fit_yarn(samples: MeasuredSample | Sequence[MeasuredSample], options: FitOpt
     for name, stage in _STAGES:
         stage(state, partial(clock.step, name))
         clock.done(name)
-    return FitResult(params=state.params, report=state.report, timings=dict(clock.timings))
+    return FitResult(params=state.params, report=state.report, timings=dict(clock.timings),
+                     cpu_seconds=dict(clock.cpu))
 
 
 # -- axis ----------------------------------------------------------------------------------

@@ -87,6 +87,10 @@ def test_progress_reports_every_stage_in_order_and_report_is_json():
     assert val["profile_tv_distance"] < 0.15
     assert 0.8 < val["bounding_radius_ratio"] < 1.25
     assert set(res.timings) == set(STAGES)
+    # CPU seconds per stage: the kernels run on the fit's threads, so a stage may take more CPU
+    # than wall time, but every stage is counted and the fit took some
+    assert set(res.cpu_seconds) == set(STAGES) and min(res.cpu_seconds.values()) >= 0.0
+    assert sum(res.cpu_seconds.values()) > 0.0
 
 
 def test_ply_helix_from_noisy_short_shuffled_reversed_centres():

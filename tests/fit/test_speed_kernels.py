@@ -94,9 +94,10 @@ def test_hump_sums_are_the_loop_ramps_sums():
     whole_humps = cut_humps = 0
     for q, ph in enumerate(phases):
         psi = s * theta + ph
-        j, h = migration._loop_ramp(psi, s * (theta - lo[seg]), s * (hi[seg] - theta))
+        to_lo, to_hi = s * (theta - lo[seg]), s * (hi[seg] - theta)
+        j, h = migration._loop_ramp(psi, to_lo, to_hi)
         d = psi - 2 * np.pi * j
-        whole = np.minimum(np.where(d <= 0, s * (theta - lo[seg]) - d, s * (hi[seg] - theta) + d), np.pi) >= np.pi
+        whole = np.where(d <= 0, to_lo - d, to_hi + d) >= np.pi
         whole_humps += whole.sum()
         cut_humps += (~whole).sum()
         c = np.cos(psi)
