@@ -73,7 +73,8 @@ def test_the_ply_search_scores_a_bounded_number_of_vertices(yarn, monkeypatch):
         [[0], *(yarn.offsets[1:] + i * yarn.n_points for i in range(8))]))
     seen = []
     turned_means = kernels.turned_means
-    monkeypatch.setattr(kernels, "turned_means", lambda o, p, k: seen.append(len(p)) or turned_means(o, p, k))
+    monkeypatch.setattr(kernels, "turned_means",
+                        lambda o, p, k, run=1: seen.append(len(p)) or turned_means(o, p, k, run))
     K, _ = plies.estimate_ply_count(dense, length=1.0)
     assert K == 3
     assert dense.n_points > plies._SEARCH_VERTICES >= max(seen)
