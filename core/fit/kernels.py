@@ -4,11 +4,13 @@ fit, the ply search's turning frames and the density stage's likelihood grid (Eq
 Every kernel works fiber by fiber (numba ``prange``; the likelihood grid
 pair by pair): every fiber's sums and its best phase are independent of the
 others', so the work splits over the cores without any reduction between
-threads, and no array larger than one value per (grid point, fiber) is
-built. They compute what the formulations in :mod:`core.fit.migration`,
-:mod:`core.fit.orbits`, :mod:`core.fit.plies` and :mod:`core.fit.density`
-describe, summing over a fiber's vertices in vertex order (as
-``np.bincount`` does). Compiled code is cached next to this file
+threads, and no array larger than one value per (grid point, fiber), or a
+few per vertex, is built. The orbit fit's elimination of its per-fiber
+blocks (:func:`orbit_schur`, :func:`orbit_errors`), a few dozen operations
+per fiber after a pass over the vertices, runs on one thread. They compute
+what the formulations in :mod:`core.fit.migration`, :mod:`core.fit.orbits`,
+:mod:`core.fit.plies` and :mod:`core.fit.density` describe, summing over a
+fiber's vertices in vertex order (as ``np.bincount`` does). Compiled code is cached next to this file
 (``cache=True``), so only the first fit after an install compiles.
 
 The threads come from numba's ``workqueue`` layer unless
