@@ -4,11 +4,13 @@ fit, the ply search's turning frames and the density stage's likelihood grid (Eq
 Every kernel works fiber by fiber (numba ``prange``; the likelihood grid
 pair by pair): every fiber's sums and its best phase are independent of the
 others', so the work splits over the cores without any reduction between
-threads, and no array larger than one value per (grid point, fiber) is
-built. They compute what the formulations in :mod:`core.fit.migration`,
-:mod:`core.fit.orbits`, :mod:`core.fit.plies` and :mod:`core.fit.density`
-describe, summing over a fiber's vertices in vertex order (as
-``np.bincount`` does). Compiled code is cached next to this file
+threads, and no array larger than one value per (grid point, fiber), or a
+few per vertex, is built. The orbit fit's elimination of its per-fiber
+blocks (:func:`orbit_schur`, :func:`orbit_errors`), a few dozen operations
+per fiber after a pass over the vertices, runs on one thread. They compute
+what the formulations in :mod:`core.fit.migration`, :mod:`core.fit.orbits`,
+:mod:`core.fit.plies` and :mod:`core.fit.density` describe, summing over a
+fiber's vertices in vertex order (as ``np.bincount`` does). Compiled code is cached next to this file
 (``cache=True``), so only the first fit after an install compiles.
 
 The threads come from numba's ``workqueue`` layer unless
@@ -63,17 +65,23 @@ def grid_errors(offsets, w, r, theta, s, r_mins, phases):
         return _grid_errors(offsets, w, r, theta, float(s), r_mins, phases)
 
 
-def humps_nnls(A, a, B, C, b, first, count, min_gain, separable, iterations):
-    """(R_i, c_j) of the loop model's non-negative least squares (:func:`_humps_nnls`).
+def humps_fit(fiber, hump, allowed, rr, first, c0, c1, min_gain, separable, iterations):
+    """Every (phase, fiber)'s R_i, error and hump gains of the loop model at one R_min (:func:`_humps_fit`).
 
     Parameters
     ----------
-    A, a : ndarray
-        Per (phase, fiber) task ``t``, the normal equation ``A R + sum_j B_j c_j = a``.
-    B, C, b : ndarray
-        Per hump ``j``, the normal equation ``B_j R + C_j c_j = b_j``.
-    first, count : ndarray of int
-        Each task's humps are ``first[t]:first[t] + count[t]``.
+    fiber : ndarray, shape (5, phases, fibers)
+        The per-fiber sums of :func:`hump_sums`.
+    hump : ndarray, shape (8, humps)
+        The per-hump sums of :func:`hump_sums`.
+    allowed : ndarray of bool
+        The humps that may carry a loop.
+    rr : ndarray
+        Every fiber's weighted sum of ``r^2``.
+    first : ndarray of int, shape (phases, fibers)
+        Each (phase, fiber)'s first hump slot; its humps run to the next one's.
+    c0, c1 : float
+        Eq. 3's ``(1 + R_min) / 2`` and ``(1 - R_min) / 2``.
     min_gain : float
         Humps below ``min_gain R_i`` are dropped and R_i solved again.
     separable : float
@@ -83,16 +91,17 @@ def humps_nnls(A, a, B, C, b, first, count, min_gain, separable, iterations):
 
     Returns
     -------
-    R : ndarray
-        R_i per task.
-    c : ndarray
-        c_j per hump.
+    error, R : ndarray, shape (phases, fibers)
+        The squared error and R_i of every (phase, fiber).
+    gain : ndarray
+        Every hump's gain ``c_j / R_i``.
     """
     with _LAUNCH:
-        return _humps_nnls(A, a, B, C, b, first, count, float(min_gain), float(separable), int(iterations))
+        return _humps_fit(fiber, hump, allowed, rr, np.ascontiguousarray(first.ravel()), float(c0), float(c1),
+                          float(min_gain), float(separable), int(iterations))
 
-__all__ = ["grid_errors", "humps_nnls", "hump_sums", "orbit_sums", "orbit_residual", "turned_means",
-           "grid_log_likelihood"]
+__all__ = ["grid_errors", "humps_fit", "hump_sums", "orbit_sums", "orbit_schur", "orbit_errors",
+           "orbit_residual", "turned_means", "grid_log_likelihood"]
 
 
 @njit(cache=True, parallel=True)
@@ -114,6 +123,11 @@ def _grid_errors(offsets, w, r, theta, s, r_mins, phases):  # pragma: no cover -
     cp = np.cos(phases)
     sp = np.sin(phases)
     for f in prange(n):
+        u = np.empty(npk)
+        vv = np.empty(npk)
+        ww = np.empty(npk)
+        ev = np.empty(npk)
+        rq = np.empty(npk)
         g00 = g01 = g02 = g11 = g12 = g22 = 0.0
         h0 = h1 = h2 = rr = 0.0
         for v in range(offsets[f], offsets[f + 1]):
@@ -132,65 +146,88 @@ def _grid_errors(offsets, w, r, theta, s, r_mins, phases):  # pragma: no cover -
             h1 += wv * (rv * c)
             h2 += wv * (rv * si)
             rr += wv * (rv * rv)
+        # per phase, the quadratic forms' parts that do not depend on R_min: with
+        # a = (c0, c1 cos, -c1 sin), num = c0 h0 + c1 u and den = c0^2 g00 + c1^2 vv + 2 c0 c1 ww
+        for q in range(npk):
+            u[q] = cp[q] * h1 - sp[q] * h2
+            vv[q] = cp[q] * cp[q] * g11 + sp[q] * sp[q] * g22 - 2.0 * cp[q] * sp[q] * g12
+            ww[q] = cp[q] * g01 - sp[q] * g02
         for i in range(nr):
             c0 = 0.5 * (1.0 + r_mins[i])
             c1 = 0.5 * (1.0 - r_mins[i])
-            best = np.inf
-            bq = 0
-            br = 0.0
+            n0 = c0 * h0
+            d0 = c0 * c0 * g00
+            d1 = c1 * c1
+            d2 = 2.0 * c0 * c1
+            # every phase's error first (a loop without branches, which the compiler vectorises),
+            # then the first of the least
             for q in range(npk):
-                a0 = c0
-                a1 = c1 * cp[q]
-                a2 = -c1 * sp[q]
-                num = a0 * h0 + a1 * h1 + a2 * h2
-                den = (a0 * a0 * g00 + a1 * a1 * g11 + a2 * a2 * g22
-                       + 2.0 * (a0 * a1 * g01 + a0 * a2 * g02 + a1 * a2 * g12))
-                den = max(den, 1e-300)
+                num = n0 + c1 * u[q]
+                den = max(d0 + d1 * vv[q] + d2 * ww[q], 1e-300)
                 radius = max(num / den, 0.0)
-                e = max(rr - 2.0 * radius * num + radius * radius * den, 0.0)
-                if e < best:
-                    best = e
+                ev[q] = max(rr - 2.0 * radius * num + radius * radius * den, 0.0)
+                rq[q] = radius
+            bq = 0
+            for q in range(1, npk):
+                if ev[q] < ev[bq]:
                     bq = q
-                    br = radius
-            err[i, f] = best
+            err[i, f] = ev[bq]
             arg[i, f] = bq
-            rad[i, f] = br
+            rad[i, f] = rq[bq]
     return err, arg, rad
 
 
 @njit(cache=True, parallel=True)
-def _humps_nnls(A, a, B, C, b, first, count, min_gain, separable, iterations):  # pragma: no cover
-    """(R_i, c_j) of the loop model's non-negative least squares, one (phase, fiber) per task.
+def _humps_fit(fiber, hump, allowed, rr, first, c0, c1, min_gain, separable, iterations):  # pragma: no cover
+    """The loop model's non-negative least squares at one R_min, one (phase, fiber) per task.
 
-    ``A``, ``a`` per (phase, fiber) ``t``; ``B``, ``C``, ``b`` per hump, the humps
-    of ``t`` being ``first[t]:first[t] + count[t]``. The method is that of
-    :func:`core.fit.migration._humps_nnls` (Newton's method on the slope of the
-    error in R_i with the active humps eliminated; then the humps below
-    ``min_gain R_i``, or all of a fiber's when its R_i keeps less than
-    ``separable`` of its weight, are dropped and R_i solved again).
+    With ``m = c0 + c1 cos psi`` the task's normal equations are ``A R + sum_j B_j c_j = a``
+    and ``B_j R + C_j c_j = b_j`` per hump ``j`` (``C_j`` zero where a hump may not carry a
+    loop), their coefficients quadratic forms in (c0, c1) of the sums. The method is that of
+    :func:`core.fit.migration._solve_humps` (Newton's method on the slope of the error in R_i
+    with the active humps eliminated; then the humps below ``min_gain R_i``, or all of a
+    fiber's when its R_i keeps less than ``separable`` of its weight, are dropped and R_i
+    solved again); then the task's squared error and every hump's gain ``c_j / R_i``.
     """
-    N = len(A)
+    P, n = fiber.shape[1], fiber.shape[2]
+    N = P * n
+    H = hump.shape[1]
+    err = np.empty(N)
     R = np.zeros(N)
-    c = np.zeros(len(B))
+    gain = np.zeros(H)
     # per-hump scratch, each task on its own humps' slots
-    BC = np.zeros(len(B))
-    bC = np.zeros(len(B))
-    free = np.zeros(len(B))
-    allowed = C > 0
-    active = np.zeros(len(B), np.bool_)
+    B = np.empty(H)
+    C = np.empty(H)
+    b = np.empty(H)
+    BC = np.zeros(H)
+    bC = np.zeros(H)
+    free = np.zeros(H)
+    ok = np.zeros(H, np.bool_)
+    active = np.zeros(H, np.bool_)
+    cc = c0 * c0
+    cs = 2 * c0 * c1
+    ss = c1 * c1
     for t in prange(N):
+        q = t // n
+        f = t - q * n
         lo = first[t]
-        hi = lo + count[t]
-        Ap = A[t] if A[t] > 0 else 1.0
+        hi = first[t + 1] if t + 1 < N else H
+        At = cc * fiber[0, q, f] + cs * fiber[1, q, f] + ss * fiber[2, q, f]
+        at = c0 * fiber[3, q, f] + c1 * fiber[4, q, f]
         for j in range(lo, hi):
-            if allowed[j]:
+            B[j] = cc * hump[0, j] + cs * hump[1, j] + ss * hump[2, j]
+            C[j] = (cc * hump[3, j] + cs * hump[4, j] + ss * hump[5, j]) * allowed[j]
+            b[j] = c0 * hump[6, j] + c1 * hump[7, j]
+            ok[j] = C[j] > 0
+            if ok[j]:
                 BC[j] = B[j] / C[j]
                 bC[j] = b[j] / C[j]
+        Ap = At if At > 0 else 1.0
         Rt = 0.0
         for _ in range(iterations):
             for j in range(lo, hi):
-                active[j] = allowed[j]
-            S = A[t]
+                active[j] = ok[j]
+            S = At
             for _k in range(iterations):
                 sbb = 0.0
                 sbb2 = 0.0
@@ -198,12 +235,12 @@ def _humps_nnls(A, a, B, C, b, first, count, min_gain, separable, iterations):  
                     if active[j]:
                         sbb += BC[j] * B[j]
                         sbb2 += BC[j] * b[j]
-                S = A[t] - sbb
-                Rt = max((a[t] - sbb2) / (S if S > 0 else 1.0), 0.0)
+                S = At - sbb
+                Rt = max((at - sbb2) / (S if S > 0 else 1.0), 0.0)
                 same = True
                 for j in range(lo, hi):
                     free[j] = bC[j] - Rt * BC[j]
-                    now = allowed[j] and free[j] > 0
+                    now = ok[j] and free[j] > 0
                     if now != active[j]:
                         same = False
                     active[j] = now
@@ -213,14 +250,20 @@ def _humps_nnls(A, a, B, C, b, first, count, min_gain, separable, iterations):  
             weak = S <= separable * Ap
             for j in range(lo, hi):
                 if active[j] and (free[j] < min_gain * Rt or weak):
-                    allowed[j] = False
+                    ok[j] = False
                     drop = True
             if not drop:
                 break
         R[t] = Rt
+        cb = cB = ccC = 0.0
         for j in range(lo, hi):
-            c[j] = max(free[j], 0.0) if active[j] else 0.0
-    return R, c
+            c = max(free[j], 0.0) if active[j] else 0.0
+            cb += c * b[j]
+            cB += c * B[j]
+            ccC += c * c * C[j]
+            gain[j] = c / max(Rt, 1e-12)
+        err[t] = rr[f] - 2 * (Rt * at + cb) + Rt * Rt * At + 2 * Rt * cB + ccC
+    return err.reshape(P, n), R.reshape(P, n), gain
 
 
 def hump_sums(offsets, w, r, theta, lo, hi, s, phases, first, low, humps):
@@ -271,20 +314,40 @@ def _hump_sums(offsets, w, r, theta, lo, hi, s, phases, first, low, humps):  # p
     ``w h^2 cos^2``, ``w h r``, ``w h r cos`` (``h`` the ramp of
     :func:`core.fit.migration._loop_ramp`); each hump's largest ``r`` and
     whether the fiber has vertices on both sides of its centre.
+
+    ``cos psi`` and, on a whole hump (``h = cos(d / 2) = |cos(psi / 2)|``), the
+    ramp come from every vertex's ``s theta`` and ``s theta / 2`` by the angle
+    sum, so a phase costs no sine or cosine but at a ramp cut short by the
+    fiber's end.
     """
     n = len(offsets) - 1
     P = len(phases)
     H = humps
+    V = len(theta)
     fiber = np.zeros((5, P, n))
     hump = np.zeros((8, H))
     peak = np.full(H, -np.inf)
     below = np.zeros(H, np.bool_)
     above = np.zeros(H, np.bool_)
     two_pi = 2.0 * np.pi
+    cos1 = np.empty(V)
+    sin1 = np.empty(V)
+    cos2 = np.empty(V)
+    sin2 = np.empty(V)
+    for v in prange(V):
+        a = s * theta[v]
+        cos1[v] = np.cos(a)
+        sin1[v] = np.sin(a)
+        cos2[v] = np.cos(0.5 * a)
+        sin2[v] = np.sin(0.5 * a)
     for t in prange(P * n):
         q = t // n
         f = t - q * n
         ph = phases[q]
+        cp1 = np.cos(ph)
+        sp1 = np.sin(ph)
+        cp2 = np.cos(0.5 * ph)
+        sp2 = np.sin(0.5 * ph)
         base = first[q, f] - low[q, f]
         s1 = sc = scc = sr = src = 0.0
         for v in range(offsets[f], offsets[f + 1]):
@@ -293,10 +356,13 @@ def _hump_sums(offsets, w, r, theta, lo, hi, s, phases, first, low, humps):  # p
             d = psi - two_pi * j
             to_lo = s * (theta[v] - lo[f])
             to_hi = s * (hi[f] - theta[v])
-            width = min(to_lo - d if d <= 0 else to_hi + d, np.pi)
-            h = np.cos(0.5 * np.pi * min(abs(d) / max(width, 1e-12), 1.0))
+            width = to_lo - d if d <= 0 else to_hi + d
+            if width >= np.pi:
+                h = abs(cos2[v] * cp2 - sin2[v] * sp2)
+            else:
+                h = np.cos(0.5 * np.pi * min(abs(d) / max(width, 1e-12), 1.0))
             k = base + np.int64(j)
-            cs = np.cos(psi)
+            cs = cos1[v] * cp1 - sin1[v] * sp1
             wv = w[v]
             rv = r[v]
             s1 += wv
@@ -380,6 +446,151 @@ def orbit_residual(offsets, z, w, turn, vertex, k, q, x, beta):
     """
     with _LAUNCH:
         return _orbit_residual(offsets, z, w, turn, vertex, float(k), float(q), x, beta)
+
+
+def orbit_schur(sums, weight):
+    """The orbit fit's per-fiber 2 x 2 blocks eliminated: the global system of the orbit fit.
+
+    Parameters
+    ----------
+    sums : ndarray of complex, shape (fibers, 22)
+        :func:`orbit_sums`.
+    weight : ndarray
+        Every fiber's weight in the fit.
+
+    Returns
+    -------
+    inv : ndarray of complex, shape (fibers, 2, 2)
+        The inverse of every fiber's orbit Gram block (regularised by 1e-9 of its vertices).
+    inv_gd : ndarray of complex, shape (fibers, 2, 3)
+        That inverse times the fiber's orbit-global block.
+    inv_gw : ndarray of complex, shape (fibers, 2)
+        That inverse times the fiber's orbit-data sums.
+    system : ndarray of complex, shape (4, 4)
+        The Schur complement of the global unknowns with the orbit-mean constraint's row and
+        column (its diagonal entry without the slack).
+    rhs : ndarray of complex, shape (4,)
+        Its right-hand side.
+
+    See :mod:`core.fit.orbits` for the model and its constraint.
+    """
+    return _orbit_schur(sums, np.ascontiguousarray(weight, np.float64))
+
+
+def orbit_errors(sums, inv, inv_gd, inv_gw, x, nu):
+    """Every fiber's orbit terms and squared error, given the global unknowns (:func:`_orbit_errors`).
+
+    Parameters
+    ----------
+    sums : ndarray of complex, shape (fibers, 22)
+        :func:`orbit_sums`.
+    inv, inv_gd, inv_gw : ndarray of complex
+        As returned by :func:`orbit_schur`.
+    x : ndarray of complex, shape (3,)
+        The global unknowns (axis line and helix).
+    nu : complex
+        The orbit-mean constraint's multiplier.
+
+    Returns
+    -------
+    beta : ndarray of complex, shape (fibers, 2)
+        Every fiber's orbit terms.
+    per_fiber : ndarray
+        Every fiber's squared residual, from its Gram sums.
+    """
+    return _orbit_errors(sums, inv, inv_gd, inv_gw, np.ascontiguousarray(x, np.complex128), complex(nu))
+
+
+@njit(cache=True)
+def _orbit_schur(sums, weight):  # pragma: no cover - compiled
+    """Per fiber: the 2 x 2 orbit block's inverse and its products; summed over the fibers (weights
+    ``weight``): ``D^H D - D^H G (G^H G)^-1 G^H D`` and its right-hand side, with the row and column
+    of the constraint ``sum_f n_f A_f = 0`` (docs: :mod:`core.fit.orbits`)."""
+    F = sums.shape[0]
+    inv = np.empty((F, 2, 2), np.complex128)
+    inv_gd = np.empty((F, 2, 3), np.complex128)
+    inv_gw = np.empty((F, 2), np.complex128)
+    dd = np.zeros((3, 3), np.complex128)
+    red = np.zeros((3, 3), np.complex128)
+    dw = np.zeros(3, np.complex128)
+    red_w = np.zeros(3, np.complex128)
+    v = np.zeros(3, np.complex128)
+    c = 0.0
+    gval = 0j
+    for f in range(F):
+        o = sums[f]
+        n = o[9].real
+        ridge = 1e-9 * max(n, 1.0)
+        a00 = n + ridge
+        a01 = o[0]
+        a10 = np.conj(o[0])
+        det = a00 * a00 - a01 * a10
+        i00 = a00 / det
+        i01 = -a01 / det
+        i10 = -a10 / det
+        i11 = a00 / det
+        inv[f, 0, 0] = i00
+        inv[f, 0, 1] = i01
+        inv[f, 1, 0] = i10
+        inv[f, 1, 1] = i11
+        for b in range(3):
+            inv_gd[f, 0, b] = i00 * o[1 + b] + i01 * o[4 + b]
+            inv_gd[f, 1, b] = i10 * o[1 + b] + i11 * o[4 + b]
+        inv_gw[f, 0] = i00 * o[7] + i01 * o[8]
+        inv_gw[f, 1] = i10 * o[7] + i11 * o[8]
+        wf = weight[f]
+        for a in range(3):
+            dw[a] += wf * o[18 + a]
+            red_w[a] += wf * (np.conj(o[1 + a]) * inv_gw[f, 0] + np.conj(o[4 + a]) * inv_gw[f, 1])
+            v[a] += wf * n * inv_gd[f, 0, a]
+            for b in range(3):
+                dd[a, b] += wf * o[9 + 3 * a + b]
+                red[a, b] += wf * (np.conj(o[1 + a]) * inv_gd[f, 0, b] + np.conj(o[4 + a]) * inv_gd[f, 1, b])
+        c += wf * n * n * i00.real
+        gval += wf * n * inv_gw[f, 0]
+    system = np.zeros((4, 4), np.complex128)
+    rhs = np.zeros(4, np.complex128)
+    for a in range(3):
+        for b in range(3):
+            system[a, b] = dd[a, b] - red[a, b]
+        system[a, 3] = -np.conj(v[a])
+        system[3, a] = v[a]
+        rhs[a] = dw[a] - red_w[a]
+    system[3, 3] = c
+    rhs[3] = gval
+    return inv, inv_gd, inv_gw, system, rhs
+
+
+@njit(cache=True)
+def _orbit_errors(sums, inv, inv_gd, inv_gw, x, nu):  # pragma: no cover - compiled
+    """Per fiber ``beta = inv_gw - inv_gd x - inv[:, 0] n nu`` and ``|w - G beta - D x|^2`` expanded
+    over the Gram sums (``G^H G`` without its ridge)."""
+    F = sums.shape[0]
+    beta = np.empty((F, 2), np.complex128)
+    per = np.empty(F)
+    for f in range(F):
+        o = sums[f]
+        n = o[9].real
+        for a in range(2):
+            gdx = inv_gd[f, a, 0] * x[0] + inv_gd[f, a, 1] * x[1] + inv_gd[f, a, 2] * x[2]
+            beta[f, a] = inv_gw[f, a] - gdx - inv[f, a, 0] * (n * nu)
+        b0 = beta[f, 0]
+        b1 = beta[f, 1]
+        e = o[21].real
+        bw = np.conj(b0) * o[7] + np.conj(b1) * o[8]
+        xw = o[18] * np.conj(x[0]) + o[19] * np.conj(x[1]) + o[20] * np.conj(x[2])
+        e -= 2.0 * (bw + xw).real
+        e += (np.conj(b0) * (n * b0 + o[0] * b1) + np.conj(b1) * (np.conj(o[0]) * b0 + n * b1)).real
+        gx0 = o[1] * x[0] + o[2] * x[1] + o[3] * x[2]
+        gx1 = o[4] * x[0] + o[5] * x[1] + o[6] * x[2]
+        e += 2.0 * (np.conj(b0) * gx0 + np.conj(b1) * gx1).real
+        xdx = 0j
+        for a in range(3):
+            for b in range(3):
+                xdx += np.conj(x[a]) * o[9 + 3 * a + b] * x[b]
+        e += xdx.real
+        per[f] = e
+    return beta, per
 
 
 @njit(cache=True, inline="always")
@@ -483,7 +694,7 @@ def _orbit_residual(offsets, z, w, turn, vertex, k, q, x, beta):  # pragma: no c
     return res, per
 
 
-def turned_means(offsets, points, ks):
+def turned_means(offsets, points, ks, run=1):
     """Every curve's mean of ``(x + i y) e^{-i k z}`` at each k of ``ks`` (:func:`_turned_means`).
 
     Parameters
@@ -493,32 +704,49 @@ def turned_means(offsets, points, ks):
     points : ndarray, shape (n, 3)
         The vertices.
     ks : ndarray
-        The wavenumbers of the turning frames.
+        The wavenumbers of the turning frames, in consecutive runs of ``run``
+        evenly spaced ones.
+    run : int
+        The length of those runs (``len(ks)`` a multiple of it); within a run
+        ``e^{-i k z}`` steps by the run's spacing instead of being computed anew.
 
     Returns
     -------
     ndarray of complex, shape (len(ks), curves)
         Every curve's mean in each frame.
     """
+    if run < 1 or len(ks) % run:
+        raise ValueError(f"{len(ks)} wavenumbers do not form runs of {run}")
     with _LAUNCH:
-        return _turned_means(offsets, points, ks)
+        return _turned_means(offsets, points, ks, int(run))
 
 
 @njit(cache=True, parallel=True)
-def _turned_means(offsets, points, ks):  # pragma: no cover - compiled
+def _turned_means(offsets, points, ks, run):  # pragma: no cover - compiled
     """Every curve's mean position in the frame turning with each wavenumber of ``ks`` (complex
-    x + i y): shape ``(len(ks), curves)``."""
+    x + i y): shape ``(len(ks), curves)``. ``ks`` holds runs of ``run`` evenly spaced wavenumbers:
+    per vertex and run one ``e^{-i k z}`` and one ``e^{-i dk z}``, and the run's other frames by
+    products (sums in vertex order, as before)."""
     n = len(offsets) - 1
     out = np.zeros((len(ks), n), np.complex128)
     for f in prange(n):
         count = max(offsets[f + 1] - offsets[f], 1)
-        for j in range(len(ks)):
-            k = ks[j]
-            acc = 0j
+        acc = np.zeros(run, np.complex128)
+        for g in range(len(ks) // run):
+            k0 = ks[g * run]
+            dk = ks[g * run + 1] - k0 if run > 1 else 0.0
+            acc[:] = 0j
             for v in range(offsets[f], offsets[f + 1]):
-                acc += complex(points[v, 0], points[v, 1]) * _cis(-k * points[v, 2])
-            out[j, f] = acc / count
+                z = points[v, 2]
+                e = complex(points[v, 0], points[v, 1]) * _cis(-k0 * z)
+                step = _cis(-dk * z)
+                for j in range(run):
+                    acc[j] += e
+                    e *= step
+            for j in range(run):
+                out[g * run + j, f] = acc[j] / count
     return out
+
 
 def grid_log_likelihood(table, index, frac, W, scales, outliers, top):
     """Per (scale, pair) the log-likelihood of the density stage's grid (:func:`_grid_log_likelihood`).
