@@ -1,28 +1,47 @@
-"""Starting numba without importing all of scipy.linalg.
+"""Starting numpy and numba quickly for a command that runs cached kernels only.
 
-Numba's CPU target, when it first compiles or loads a cached kernel, imports
-``scipy.linalg.cython_blas`` only to learn whether a BLAS is there for
-``np.dot``. That import runs ``scipy/linalg/__init__.py``, which loads the
-whole of scipy.linalg: a fifth of the start-up of ``yarnfit generate``.
-:func:`preload_cython_blas` loads that one extension module by itself, so
-that numba finds it in ``sys.modules``.
+``yarnfit generate`` runs the generator's numba kernels, which are compiled
+once and cached (``cache=True``); most of a short run is starting the
+libraries, not the work. :func:`cached_kernels` removes three costs of that
+start, none of which changes a number the kernels compute:
 
-The package ``scipy.linalg`` is then not loaded. A later ``import
-scipy.linalg`` still works, but the package would lack its ``cython_blas``
-attribute; so only commands whose code never uses scipy.linalg (the
-generator's kernels) call this.
+* **OpenBLAS threads.** numpy and scipy each load an OpenBLAS, and each
+  starts one thread per core, whose start and spin-waiting cost a tenth of a
+  second of CPU time; the generator calls no BLAS routine. The two libraries
+  are loaded with ``OPENBLAS_NUM_THREADS=1`` (unless it is set already), and
+  the variable is put back as it was once they are loaded.
+* **scipy.linalg.** Numba's CPU target, when it first compiles or loads a
+  kernel, imports ``scipy.linalg.cython_blas`` only to learn whether a BLAS is
+  there for ``np.dot``. That import runs ``scipy/linalg/__init__.py``, which
+  loads the whole of scipy.linalg. :func:`preload_cython_blas` loads that one
+  extension module by itself, so that numba finds it in ``sys.modules``.
+  The package ``scipy.linalg`` is then not loaded: a later ``import
+  scipy.linalg`` still works, but the package would lack its ``cython_blas``
+  attribute, so only commands whose code never uses scipy.linalg use this.
+* **Numba's compiler registries.** Before it loads a kernel from its cache,
+  numba refreshes its CPU target: it imports and registers the typing and
+  lowering of everything numba can compile (73 modules), which a kernel
+  loaded as machine code never uses. Inside :func:`cached_kernels` a cached
+  kernel is loaded after only what its machine code links against: numba's
+  runtime (``rtsys``) and the hash secret (:mod:`numba.cpython.hashing`).
+  A kernel that is not in the cache (a cold cache, an edited source) is
+  compiled as always: numba's compiler refreshes the target itself.
 """
 
 from __future__ import annotations
 
 import importlib.machinery
 import importlib.util
+import os
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
-__all__ = ["preload_cython_blas"]
+__all__ = ["cached_kernels", "preload_cython_blas"]
 
 _NAME = "scipy.linalg.cython_blas"
+_BLAS_THREADS = "OPENBLAS_NUM_THREADS"
 
 
 def preload_cython_blas() -> bool:
@@ -49,3 +68,53 @@ def preload_cython_blas() -> bool:
             sys.modules[_NAME] = module
             return True
     return False
+
+
+def _load_blas_single_threaded() -> None:
+    """Import numpy and preload cython_blas with one OpenBLAS thread each, unless numpy is loaded."""
+    if "numpy" in sys.modules or _BLAS_THREADS in os.environ:
+        preload_cython_blas()
+        return
+    os.environ[_BLAS_THREADS] = "1"
+    try:
+        import numpy  # noqa: F401
+
+        preload_cython_blas()
+    finally:
+        del os.environ[_BLAS_THREADS]
+
+
+def _load_without_refresh():
+    """A ``Cache.load_overload`` that readies numba's runtime instead of refreshing the target."""
+    import numba.cpython.hashing  # noqa: F401  (adds the hash secret's symbols)
+    from numba.core.runtime import rtsys
+
+    def load_overload(cache, sig, target_context):
+        rtsys.initialize(target_context)
+        return cache._load_overload(sig, target_context)
+
+    return load_overload
+
+
+@contextmanager
+def cached_kernels() -> Iterator[None]:
+    """Start numpy and numba for running cached kernels; inside, cached kernels load without numba's
+    compiler registries (see the module docstring).
+
+    Yields
+    ------
+    None
+        Run the command's work inside.
+    """
+    _load_blas_single_threaded()
+    from numba.core import caching
+
+    if not hasattr(caching.Cache, "_load_overload"):  # another numba: load as it does
+        yield
+        return
+    original = caching.Cache.load_overload
+    caching.Cache.load_overload = _load_without_refresh()
+    try:
+        yield
+    finally:
+        caching.Cache.load_overload = original
