@@ -2,7 +2,7 @@
 
 ``yarnfit generate`` runs the generator's numba kernels, which are compiled
 once and cached (``cache=True``); most of a short run is starting the
-libraries, not the work. :func:`cached_kernels` removes three costs of that
+libraries, not the work. :func:`cached_kernels` removes four costs of that
 start, none of which changes a number the kernels compute:
 
 * **OpenBLAS threads.** numpy and scipy each load an OpenBLAS, and each
@@ -18,6 +18,9 @@ start, none of which changes a number the kernels compute:
   The package ``scipy.linalg`` is then not loaded: a later ``import
   scipy.linalg`` still works, but the package would lack its ``cython_blas``
   attribute, so only commands whose code never uses scipy.linalg use this.
+* **yaml.** Numba's configuration imports yaml (its regular expressions take a
+  twentieth of numba's import) only to read a ``.numba_config.yaml`` in the
+  current directory; where there is none, numba is imported with yaml hidden.
 * **Numba's compiler registries.** Before it loads a kernel from its cache,
   numba refreshes its CPU target: it imports and registers the typing and
   lowering of everything numba can compile (73 modules), which a kernel
@@ -42,6 +45,7 @@ __all__ = ["cached_kernels", "preload_cython_blas"]
 
 _NAME = "scipy.linalg.cython_blas"
 _BLAS_THREADS = "OPENBLAS_NUM_THREADS"
+_NUMBA_CONFIG_FILE = ".numba_config.yaml"  # numba.core.config._config_fname
 
 
 def preload_cython_blas() -> bool:
@@ -84,6 +88,19 @@ def _load_blas_single_threaded() -> None:
         del os.environ[_BLAS_THREADS]
 
 
+def _import_numba() -> None:
+    """Import numba, with yaml hidden from it unless a numba config file here needs it."""
+    if "numba" in sys.modules or "yaml" in sys.modules or os.path.exists(_NUMBA_CONFIG_FILE):
+        import numba  # noqa: F401
+
+        return
+    sys.modules["yaml"] = None  # makes "import yaml" raise ImportError
+    try:
+        import numba  # noqa: F401
+    finally:
+        del sys.modules["yaml"]
+
+
 def _load_without_refresh():
     """A ``Cache.load_overload`` that readies numba's runtime instead of refreshing the target."""
     import numba.cpython.hashing  # noqa: F401  (adds the hash secret's symbols)
@@ -107,6 +124,7 @@ def cached_kernels() -> Iterator[None]:
         Run the command's work inside.
     """
     _load_blas_single_threaded()
+    _import_numba()
     from numba.core import caching
 
     if not hasattr(caching.Cache, "_load_overload"):  # another numba: load as it does
