@@ -66,6 +66,7 @@ def _argv(preset, length, seed, fmt, perturb, out) -> list[str]:
     ("rayon1", 0.3, 11, "ply", False),
     ("silk2", 0.4, 2, "obj", True),
     ("polyester1", 0.3, 5, "usda", True),
+    ("cotton2", 0.3, 1, "mitsuba", False),
 ])
 def test_a_fresh_generate_writes_the_librarys_bytes(tmp_path, preset, length, seed, fmt, perturb):
     out = tmp_path / f"y.{fmt}"
