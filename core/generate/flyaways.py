@@ -294,7 +294,15 @@ def apply_loops(g, lo, hi, offsets, k0s, peaks, k1s, gains, r_peaks, max_span, r
     cnt = hi - lo
     factor = np.ones(cnt)
     top = np.zeros(cnt)
-    i = a + np.searchsorted(k0s[a:b], lo - max_span[g])
+    # the first loop that can reach vertex lo: k0 >= lo - max_span[g], by bisection (not
+    # np.searchsorted, whose implementation would load numba.np.arraymath with the cached kernel)
+    i, j, first_k0 = a, b, lo - max_span[g]
+    while i < j:
+        mid = (i + j) // 2
+        if k0s[mid] < first_k0:
+            i = mid + 1
+        else:
+            j = mid
     while i < b and k0s[i] < hi:
         k0, k, k1, gain = k0s[i], peaks[i], k1s[i], gains[i]
         r1 = (1.0 + gain) * r_peaks[i]
