@@ -101,14 +101,18 @@ def _import_numba() -> None:
         del sys.modules["yaml"]
 
 
-def _load_without_refresh():
-    """A ``Cache.load_overload`` that readies numba's runtime instead of refreshing the target."""
+def _load_without_refresh(original):
+    """A ``Cache.load_overload`` that readies numba's runtime instead of refreshing the target;
+    ``original`` (numba's own) loads the kernel where that fails (a kernel that needs more)."""
     import numba.cpython.hashing  # noqa: F401  (adds the hash secret's symbols)
     from numba.core.runtime import rtsys
 
     def load_overload(cache, sig, target_context):
         rtsys.initialize(target_context)
-        return cache._load_overload(sig, target_context)
+        try:
+            return cache._load_overload(sig, target_context)
+        except Exception:
+            return original(cache, sig, target_context)
 
     return load_overload
 
@@ -131,7 +135,7 @@ def cached_kernels() -> Iterator[None]:
         yield
         return
     original = caching.Cache.load_overload
-    caching.Cache.load_overload = _load_without_refresh()
+    caching.Cache.load_overload = _load_without_refresh(original)
     try:
         yield
     finally:
