@@ -386,7 +386,10 @@ _SEPARABLE = 0.15
 
 
 def _normal_equations(sums: HumpSums, r_min: float, min_peak: float) -> tuple[np.ndarray, ...]:
-    """(A, a, B, C, b) of the loop model's normal equations (see :func:`_solve_humps`) at one R_min, C zero on the humps that may not carry a loop."""
+    """(A, a, B, C, b) of the loop model's normal equations (:func:`_solve_humps`) at one R_min.
+
+    C is zero on the humps that may not carry a loop.
+    """
     c0, c1 = 0.5 * (1.0 + r_min), 0.5 * (1.0 - r_min)
     S1, Sc, Scc, Sr, Src = (v.ravel() for v in sums.fiber)
     H, Hc, Hcc, HH, HHc, HHcc, Hr, Hrc = sums.hump
