@@ -91,8 +91,8 @@ def humps_nnls(A, a, B, C, b, first, count, min_gain, separable, iterations):
     with _LAUNCH:
         return _humps_nnls(A, a, B, C, b, first, count, float(min_gain), float(separable), int(iterations))
 
-__all__ = ["grid_errors", "humps_nnls", "hump_sums", "orbit_sums", "orbit_residual", "turned_means",
-           "grid_log_likelihood"]
+__all__ = ["grid_errors", "humps_nnls", "hump_sums", "orbit_sums", "orbit_residual", "turned_moments",
+           "centre_votes", "grid_log_likelihood"]
 
 
 @njit(cache=True, parallel=True)
@@ -483,8 +483,8 @@ def _orbit_residual(offsets, z, w, turn, vertex, k, q, x, beta):  # pragma: no c
     return res, per
 
 
-def turned_means(offsets, points, ks):
-    """Every curve's mean of ``(x + i y) e^{-i k z}`` at each k of ``ks`` (:func:`_turned_means`).
+def turned_moments(offsets, points, ks):
+    """Every curve's mean and z slope of ``(x + i y) e^{-ikz}`` at each k of ``ks`` (:func:`_turned_moments`).
 
     Parameters
     ----------
@@ -497,28 +497,122 @@ def turned_means(offsets, points, ks):
 
     Returns
     -------
-    ndarray of complex, shape (len(ks), curves)
-        Every curve's mean in each frame.
+    mean, slope : ndarray of complex, each (len(ks), curves)
+        Every curve's mean position in each frame, and the slope of its least-squares line
+        in z there (0 for a curve at one height).
     """
     with _LAUNCH:
-        return _turned_means(offsets, points, ks)
+        return _turned_moments(offsets, points, ks)
 
 
 @njit(cache=True, parallel=True)
-def _turned_means(offsets, points, ks):  # pragma: no cover - compiled
-    """Every curve's mean position in the frame turning with each wavenumber of ``ks`` (complex
-    x + i y): shape ``(len(ks), curves)``."""
+def _turned_moments(offsets, points, ks):  # pragma: no cover - compiled
+    """Every curve's mean position and z slope in the frame turning with each wavenumber of ``ks``
+    (complex x + i y): ``sum w / n`` and ``sum (z - zbar) w / sum (z - zbar)^2``, each
+    ``(len(ks), curves)``."""
     n = len(offsets) - 1
-    out = np.zeros((len(ks), n), np.complex128)
+    mean = np.zeros((len(ks), n), np.complex128)
+    slope = np.zeros((len(ks), n), np.complex128)
     for f in prange(n):
-        count = max(offsets[f + 1] - offsets[f], 1)
+        lo, hi = offsets[f], offsets[f + 1]
+        count = max(hi - lo, 1)
+        zbar = 0.0
+        for v in range(lo, hi):
+            zbar += points[v, 2]
+        zbar /= count
+        szz = 0.0
+        for v in range(lo, hi):
+            szz += (points[v, 2] - zbar) ** 2
         for j in range(len(ks)):
             k = ks[j]
             acc = 0j
-            for v in range(offsets[f], offsets[f + 1]):
-                acc += complex(points[v, 0], points[v, 1]) * _cis(-k * points[v, 2])
-            out[j, f] = acc / count
-    return out
+            acc_z = 0j
+            for v in range(lo, hi):
+                w = complex(points[v, 0], points[v, 1]) * _cis(-k * points[v, 2])
+                acc += w
+                acc_z += (points[v, 2] - zbar) * w
+            mean[j, f] = acc / count
+            if szz > 0.0:
+                slope[j, f] = acc_z / szz
+    return mean, slope
+
+
+def centre_votes(mean, slope, counts, plies, rates):
+    """Per wavenumber, the strongest K-fold vote of the curves' orbit centres (:func:`_centre_votes`).
+
+    Parameters
+    ----------
+    mean, slope : ndarray of complex, each (wavenumbers, curves)
+        :func:`turned_moments`.
+    counts : ndarray
+        Every curve's vertex count.
+    plies : int
+        K.
+    rates : ndarray
+        The trial values of ``u = 1 / q``; a curve's centre is ``c = mean + i u slope``.
+
+    Returns
+    -------
+    strength, phase : ndarray, each (wavenumbers,)
+        The largest ``|sum_f n_f |mean_f| (c_f / |c_f|)^K| / sum_f n_f`` over ``rates``, and
+        the angle of that sum over K.
+    rate : ndarray of int
+        The index into ``rates`` where it is reached. Every other rate is tried, then the two
+        next to the best of those.
+    """
+    with _LAUNCH:
+        return _centre_votes(mean, slope, np.asarray(counts, np.float64), int(plies),
+                             np.asarray(rates, np.float64))
+
+
+@njit(cache=True)
+def _vote_strength(mx, my, sx, sy, weight, plies, u, total):  # pragma: no cover - compiled
+    """``|sum_f weight_f (c_f / |c_f|)^K| / total`` of the centres ``c_f = mean + i u slope``, and
+    its angle over K."""
+    ax = 0.0
+    ay = 0.0
+    for f in range(len(mx)):
+        x = mx[f] - u * sy[f]
+        y = my[f] + u * sx[f]
+        r = np.sqrt(x * x + y * y)
+        if r == 0.0:
+            continue
+        ex, ey = x / r, y / r
+        px, py = ex, ey
+        for _ in range(plies - 1):
+            px, py = px * ex - py * ey, px * ey + py * ex
+        ax += weight[f] * px
+        ay += weight[f] * py
+    return np.sqrt(ax * ax + ay * ay) / total, np.arctan2(ay, ax) / plies
+
+
+@njit(cache=True, parallel=True)
+def _centre_votes(mean, slope, counts, plies, rates):  # pragma: no cover - compiled
+    """Per wavenumber (row), the best over ``rates`` of the curves' K-fold centre vote, each curve
+    weighing its vertex count times its mean's distance from the axis: every other rate first,
+    then the two next to the best of those."""
+    nk = mean.shape[0]
+    nr = len(rates)
+    total = max(counts.sum(), 1e-300)
+    strength = np.zeros(nk)
+    phase = np.zeros(nk)
+    best = np.zeros(nk, np.int64)
+    for j in prange(nk):
+        mx, my = mean[j].real.copy(), mean[j].imag.copy()
+        sx, sy = slope[j].real.copy(), slope[j].imag.copy()
+        weight = counts * np.sqrt(mx * mx + my * my)
+        for a in range(0, nr, 2):
+            s, ph = _vote_strength(mx, my, sx, sy, weight, plies, rates[a], total)
+            if s > strength[j]:
+                strength[j], phase[j], best[j] = s, ph, a
+        top = best[j]
+        for a in (top - 1, top + 1):  # the two rates next to the best of every other one
+            if 0 <= a < nr:
+                s, ph = _vote_strength(mx, my, sx, sy, weight, plies, rates[a], total)
+                if s > strength[j]:
+                    strength[j], phase[j], best[j] = s, ph, a
+    return strength, phase, best
+
 
 def grid_log_likelihood(table, index, frac, W, scales, outliers, top):
     """Per (scale, pair) the log-likelihood of the density stage's grid (:func:`_grid_log_likelihood`).

@@ -217,22 +217,42 @@ def _k_grid(length: float, K: int, kmax: float) -> np.ndarray:
     return np.arange(-n, n + 1) * dk
 
 
-def _curve_scores(points: np.ndarray, seg: np.ndarray, n_curves: int, K: int, ks: np.ndarray,
-                  scale: float) -> tuple[np.ndarray, np.ndarray]:
-    """(strength, theta_1) of the K-fold pattern of the curves' means in the frame turning with each k.
+def _moments(points: np.ndarray, seg: np.ndarray, n_curves: int, ks: np.ndarray) -> tuple:
+    """(mean, slope, vertex counts) of every curve in the frame turning with each of ``ks``
+    (:func:`core.fit.kernels.turned_moments`, one pass over the vertices)."""
+    offsets = np.searchsorted(seg, np.arange(n_curves + 1))
+    mean, slope = kernels.turned_moments(offsets, np.ascontiguousarray(points, np.float64),
+                                         np.ascontiguousarray(ks, np.float64))
+    return mean, slope, np.diff(offsets).astype(np.float64)
+
+
+def _curve_scores(moments: tuple, K: int, scale: float) -> tuple[np.ndarray, np.ndarray]:
+    """(strength, theta_1) of the K-fold pattern of the curves' orbit centres, turning with each k.
 
     In the frame turning with the true wavenumber every fiber circles a fixed
-    ply centre, so its mean lies near that centre; at a wrong wavenumber the
-    means collapse towards the axis. The K-th harmonic of the means, weighted
-    by vertex count, therefore peaks sharply at the true (K, k). All of
-    ``ks`` take one pass over the vertices (:func:`core.fit.kernels.turned_means`).
+    ply centre ``c`` at the fiber twist's rate ``q`` (Eq. 2): ``w(z) = c + A e^{iqz}``.
+    A curve's mean lies on that centre only when it spans whole turns; a CT
+    piece shorter than a turn lies off it by its part of the orbit, up to the
+    ply's semi-axis, and where plies overlap that hides the K-fold pattern.
+    The curve's slope in z, ``w' = i q (w - c)`` on the orbit, points the way
+    back: its orbit centre is ``c = mean + i u slope`` with ``u = 1 / q``. On a
+    circular orbit of radius r, a piece spanning the angle 2 D of it has its
+    mean r sin(D) / D off the centre, and ``c`` about r D^2 / 15. The fiber
+    twist is not known yet, so every k takes the best of ``_ORBIT_RATES``
+    (u = 0, the mean itself, among them).
+
+    Each curve then votes for the angle ``K arg c`` with its vertex count
+    times its mean's distance from the axis (at a wrong k the means of
+    whole fibers collapse towards the axis, which the angles alone would not
+    show): ``|sum_f n_f |mean_f| e^{iK arg c_f}| / (scale sum_f n_f)``, with
+    ``scale`` the median vertex radius. At u = 0 it is the K-fold pattern of
+    the curve means. ``moments`` are :func:`_moments` at the wavenumbers
+    scored; the votes take one pass over the curves per rate
+    (:func:`core.fit.kernels.centre_votes`).
     """
-    offsets = np.searchsorted(seg, np.arange(n_curves + 1))
-    n = np.diff(offsets).astype(np.float64)
-    m = kernels.turned_means(offsets, np.ascontiguousarray(points, np.float64),
-                             np.ascontiguousarray(ks, np.float64))
-    h = np.sum(n * np.abs(m) * np.exp(1j * K * np.angle(m)), axis=1)
-    return np.abs(h) / (n.sum() * scale), np.angle(h) / K
+    mean, slope, n = moments
+    strength, theta, _ = kernels.centre_votes(mean, slope, n, K, _ORBIT_RATES * scale)
+    return strength / scale, theta
 
 
 def _harmonics(K: int) -> range:
@@ -263,16 +283,19 @@ def _candidates(points: np.ndarray, length: float, harmonics: range, per_harmoni
 
 
 def _best_k(points: np.ndarray, seg: np.ndarray, n_curves: int, K: int, candidates: np.ndarray,
-            length: float, keep: int = 4) -> tuple[float, float, float]:
+            length: float, keep: int = 4, moments: tuple | None = None) -> tuple[float, float, float]:
     """(k, theta_1, strength) of the strongest K-fold pattern turning with wavenumber k.
 
-    The curve-mean score of :func:`_curve_scores` ranks the ``candidates``
-    (:func:`_candidates`), and refines the best ``keep`` of them on K's own
+    The orbit-centre score of :func:`_curve_scores` ranks the ``candidates``
+    (:func:`_candidates`; ``moments``, their :func:`_moments`, when computed
+    once for every trial K), and refines the best ``keep`` of them on K's own
     grid step and then a quarter of it.
     """
     scale = float(np.median(np.hypot(points[:, 0], points[:, 1])))
     dk = _k_step(length, K)
-    first = _curve_scores(points, seg, n_curves, K, candidates, scale)[0]
+    if moments is None:
+        moments = _moments(points, seg, n_curves, candidates)
+    first = _curve_scores(moments, K, scale)[0]
     tops = candidates[np.argsort(first)[::-1][:keep]]
     near = (tops[:, None] + dk * np.linspace(-1.0, 1.0, 9)).ravel()
     best = _strongest(points, seg, n_curves, K, near, scale)
@@ -283,11 +306,14 @@ def _best_k(points: np.ndarray, seg: np.ndarray, n_curves: int, K: int, candidat
 def _strongest(points: np.ndarray, seg: np.ndarray, n_curves: int, K: int, ks: np.ndarray,
                scale: float) -> tuple[float, float, float]:
     """(k, theta_1, strength) at the first of ``ks`` with the strongest score."""
-    strength, theta = _curve_scores(points, seg, n_curves, K, ks, scale)
+    strength, theta = _curve_scores(_moments(points, seg, n_curves, ks), K, scale)
     i = int(np.argmax(strength))
     return float(ks[i]), float(theta[i]), float(strength[i])
 
 
+# trial orbit rates u = 1 / q of _curve_scores, in units of the median vertex radius: fiber pitches
+# 2 pi |u| of 4-38 radii either way (Table 2's: 12-28) in steps of 17 %, and u = 0 (a curve's mean)
+_ORBIT_RATES = np.concatenate([-np.geomspace(0.6, 6.0, 16)[::-1], [0.0], np.geomspace(0.6, 6.0, 16)])
 _HARMONICS = 6  # candidates come from harmonics 2 to this one, or to the largest K tried (_harmonics)
 _SEARCH_WINDOW = 1.5  # cm of yarn the (K, k) search looks at; Eq. 5 then uses all of it
 _SEARCH_VERTICES = 200_000  # most vertices the search scores (a dense 2 cm scan has a third of it)
@@ -300,7 +326,7 @@ def _central(fibers: Curves, length: float) -> tuple[Curves, float]:
     The search's cost grows with the square of the length (finer k grid,
     more slabs), while a window of a few ply turns already pins k to a
     fraction of a percent for the least-squares fit of Eq. 5 to refine. It
-    also grows with the vertices (each of some 500 scores of a (K, k) visits
+    also grows with the vertices (each of some 300 scores of a (K, k) visits
     every vertex); the score is a vertex-weighted mean over curves, which a
     random share of the curves estimates as well.
     """
@@ -350,7 +376,8 @@ def estimate_ply_count(fibers: Curves, length: float, max_plies: int = 6) -> tup
     trials = range(2, max_plies + 1)
     candidates = _candidates(pts, length, _harmonics(max_plies))
     seg = fibers.segment_ids()
-    scores = {K: _best_k(pts, seg, len(fibers), K, candidates, length)[2] for K in trials}
+    moments = _moments(pts, seg, len(fibers), candidates)
+    scores = {K: _best_k(pts, seg, len(fibers), K, candidates, length, moments=moments)[2] for K in trials}
     best = max(scores, key=scores.get)
     for d in trials:
         if d < best and best % d == 0 and scores[d] >= 0.6 * scores[best]:

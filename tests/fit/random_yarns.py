@@ -41,6 +41,13 @@ def random_params(seed: int, plies: int | None = None) -> YarnParams:
     )
 
 
+def overlapping_yarn(seed: int, plies: int, overlap: float, fibers_per_ply: int = 30) -> YarnParams:
+    """:func:`random_params` with ``fibers_per_ply`` fibers and the ply's long semi-axis e_X
+    ``overlap`` times the ply-centre distance R_ply / 2 (plies reaching across the axis)."""
+    p = random_params(seed, plies)
+    return p.model_copy(update={"fibers_per_ply": fibers_per_ply, "ply_radius": 2.0 * p.ellipse_x / overlap})
+
+
 @dataclass(frozen=True)
 class FamilyYarn:
     """One yarn of the robustness family: parameters, sample length, generator seed, damage."""

@@ -64,7 +64,7 @@ def test_a_yarn_stretched_ten_thousand_times_along_its_axis(yarn):
 
 def test_the_ply_search_scores_a_bounded_number_of_vertices(yarn, monkeypatch):
     """Many tiny curves (or very dense sampling) within the caps: the (K, k) search of the
-    plies stage, some 500 kernel passes, visits a bounded share of the vertices."""
+    plies stage, some 300 wavenumbers scored, visits a bounded share of the vertices."""
     from core.fit import kernels, plies
 
     rng = np.random.default_rng(1)
@@ -72,8 +72,9 @@ def test_the_ply_search_scores_a_bounded_number_of_vertices(yarn, monkeypatch):
     dense = Curves(np.concatenate(copies), np.concatenate(
         [[0], *(yarn.offsets[1:] + i * yarn.n_points for i in range(8))]))
     seen = []
-    turned_means = kernels.turned_means
-    monkeypatch.setattr(kernels, "turned_means", lambda o, p, k: seen.append(len(p)) or turned_means(o, p, k))
+    turned_moments = kernels.turned_moments
+    monkeypatch.setattr(kernels, "turned_moments",
+                        lambda o, p, k: seen.append(len(p)) or turned_moments(o, p, k))
     K, _ = plies.estimate_ply_count(dense, length=1.0)
     assert K == 3
     assert dense.n_points > plies._SEARCH_VERTICES >= max(seen)

@@ -57,16 +57,43 @@ def test_orbit_sums_are_the_fibers_gram_sums():
     assert sums.shape[1] == len(cols)
 
 
-def test_turned_means_are_every_curves_mean_in_each_turning_frame():
+def test_turned_moments_are_every_curves_mean_and_slope_in_each_turning_frame():
     curves, w, _, z = _curves(3)
     points = np.column_stack([w, np.cos(z), z])
     ks = np.array([-3.0, 0.0, 0.4, 7.5])
-    m = kernels.turned_means(curves.offsets, points, ks)
-    seg = curves.segment_ids()
+    mean, slope = kernels.turned_moments(curves.offsets, points, ks)
     for j, k in enumerate(ks):
         v = (points[:, 0] + 1j * points[:, 1]) * np.exp(-1j * k * z)
-        want = (np.bincount(seg, v.real) + 1j * np.bincount(seg, v.imag)) / curves.counts
-        assert np.allclose(m[j], want, rtol=1e-12, atol=1e-12)
+        for f, (lo, hi) in enumerate(zip(curves.offsets[:-1], curves.offsets[1:])):
+            line = np.polyfit(z[lo:hi], v[lo:hi], 1)  # least-squares line in z: (slope, intercept)
+            assert np.isclose(mean[j, f], v[lo:hi].mean(), rtol=1e-12, atol=1e-12)
+            assert np.isclose(slope[j, f], line[0], rtol=1e-9, atol=1e-9)
+
+
+def test_turned_moments_of_a_curve_at_one_height_have_no_slope():
+    points = np.array([[1.0, 0.0, 0.5], [0.0, 1.0, 0.5], [2.0, 3.0, 1.0]])
+    mean, slope = kernels.turned_moments(np.array([0, 2, 3]), points, np.array([0.0]))
+    assert np.allclose(mean[0], [0.5 + 0.5j, 2.0 + 3.0j])
+    assert np.all(slope == 0.0)
+
+
+def test_centre_votes_are_the_best_k_fold_vote_over_the_rates():
+    # every rate's vote in numpy; the kernel tries every other rate and the two next to the best
+    g = np.random.default_rng(5)
+    mean = g.normal(size=(3, 50)) + 1j * g.normal(size=(3, 50))
+    slope = g.normal(size=(3, 50)) + 1j * g.normal(size=(3, 50))
+    counts, rates, K = g.integers(2, 30, 50).astype(float), np.linspace(-2.0, 2.0, 9), 3
+    c = mean[:, None, :] + 1j * rates[None, :, None] * slope[:, None, :]
+    h = np.sum(counts * np.abs(mean[:, None, :]) * np.exp(1j * K * np.angle(c)), axis=2)
+    every = np.abs(h) / counts.sum()
+    strength, phase, best = kernels.centre_votes(mean, slope, counts, K, rates)
+    for j in range(3):
+        coarse = 2 * int(np.argmax(every[j, ::2]))
+        tried = [coarse] + [a for a in (coarse - 1, coarse + 1) if 0 <= a < len(rates)]
+        a = max(tried, key=lambda i: every[j, i])
+        assert best[j] == a
+        assert np.isclose(strength[j], every[j, a], rtol=1e-12)
+        assert np.isclose(np.exp(1j * K * phase[j]), h[j, a] / abs(h[j, a]), rtol=1e-9)
 
 
 def test_grid_log_likelihood_is_the_interpolated_mixture():
