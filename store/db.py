@@ -7,7 +7,7 @@ from contextlib import contextmanager
 from functools import lru_cache
 from pathlib import Path
 
-from sqlalchemy import Engine, create_engine, event
+from sqlalchemy import Engine, Executable, create_engine, event
 from sqlalchemy.engine import make_url
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -70,3 +70,14 @@ def session_scope(engine: Engine | None = None) -> Iterator[Session]:
         raise
     finally:
         session.close()
+
+
+def change_one(bind: Session | Engine, stmt: Executable) -> bool:
+    """Run the conditional UPDATE ``stmt`` in the session's transaction, or committed on an
+    engine; True when it changed exactly one row."""
+    if isinstance(bind, Session):
+        return bind.execute(stmt).rowcount == 1
+    with Session(bind) as session:
+        changed = session.execute(stmt).rowcount
+        session.commit()
+    return changed == 1

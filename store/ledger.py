@@ -46,6 +46,7 @@ from typing import Any
 from sqlalchemy import Engine, and_, false, literal, or_, select, true, update
 from sqlalchemy.orm import Session
 
+from store.db import change_one
 from store.models import (
     FitJob,
     JobState,
@@ -172,14 +173,8 @@ class Ledger:
     # -- changes ------------------------------------------------------------------------
 
     def _change(self, bind: Session | Engine, key: Hashable, where, values: dict) -> bool:
-        stmt = (update(self.model).where(*self.is_key(key), *where).values(**values)
-                .execution_options(synchronize_session=False))
-        if isinstance(bind, Session):
-            return bind.execute(stmt).rowcount == 1
-        with Session(bind) as session:
-            changed = session.execute(stmt).rowcount
-            session.commit()
-        return changed == 1
+        return change_one(bind, update(self.model).where(*self.is_key(key), *where).values(**values)
+                          .execution_options(synchronize_session=False))
 
     def claim(self, bind: Session | Engine, key: Hashable, owner: str, lease_seconds: float, *,
               now: datetime | None = None, previous_owner: str | None = None, where=(), **values) -> bool:

@@ -24,6 +24,7 @@ from sqlalchemy import Engine, Select, func, select, update
 from sqlalchemy.orm import Session
 
 from store.blobs import BlobStore
+from store.db import change_one
 from store.ledger import TEXTILE_PLANS
 from store.models import TextileJob, TextileState, TextileUnit, utcnow
 
@@ -199,15 +200,10 @@ def finish_if_complete(engine: Engine, job_id: str) -> bool:
 def fail_job(bind: Session | Engine, job_id: str, reason: str) -> bool:
     """Fail the ``running`` job with ``reason`` (in the session's transaction, or committed on an
     engine); True when this call did."""
-    stmt = (update(TextileJob).where(TextileJob.id == job_id, TextileJob.state == TextileState.RUNNING)
-            .values(state=TextileState.FAILED, reason=reason[:MAX_REASON], finished_at=utcnow())
-            .execution_options(synchronize_session=False))
-    if isinstance(bind, Session):
-        return bind.execute(stmt).rowcount == 1
-    with Session(bind) as session:
-        failed = session.execute(stmt).rowcount
-        session.commit()
-    return failed == 1
+    return change_one(bind, update(TextileJob)
+                      .where(TextileJob.id == job_id, TextileJob.state == TextileState.RUNNING)
+                      .values(state=TextileState.FAILED, reason=reason[:MAX_REASON], finished_at=utcnow())
+                      .execution_options(synchronize_session=False))
 
 
 def delete_job(session: Session, blobs: BlobStore, job: TextileJob) -> None:

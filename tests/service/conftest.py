@@ -9,6 +9,8 @@
   with the rate limit off (a test switches it on where it is the subject).
 * ``client``: a ``TestClient`` of ``create_app(service_settings)`` (startup included).
 * ``make_key``: creates an API key in the database and returns its secret.
+* ``api``, ``key``, ``engine``: a ``TestClient``, an API key's secret and an engine on the
+  ``settings`` fixture of a module that defines its own (the textile job tests).
 """
 
 from __future__ import annotations
@@ -99,3 +101,34 @@ def make_key(service_settings) -> Callable[..., str]:
 
     yield make
     engine.dispose()
+
+
+@pytest.fixture(scope="module")
+def api(settings) -> Iterator[TestClient]:
+    from api.main import create_app
+
+    with TestClient(create_app(settings)) as c:
+        yield c
+
+
+@pytest.fixture(scope="module")
+def key(settings, request) -> str:
+    from api.keys import new_secret
+    from store.db import make_engine, session_scope
+    from store.models import ApiKey
+
+    secret, prefix, digest = new_secret()
+    engine = make_engine(settings.database_url)
+    with session_scope(engine) as s:
+        s.add(ApiKey(name=request.module.__name__.rsplit(".", 1)[-1], key_hash=digest, prefix=prefix))
+    engine.dispose()
+    return secret
+
+
+@pytest.fixture(scope="module")
+def engine(settings):
+    from store.db import make_engine
+
+    eng = make_engine(settings.database_url)
+    yield eng
+    eng.dispose()

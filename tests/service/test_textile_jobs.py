@@ -45,35 +45,6 @@ def settings(pg_schema_url, redis_url, tmp_path_factory) -> Settings:
 
 
 @pytest.fixture(scope="module")
-def api(settings):
-    from api.main import create_app
-
-    with TestClient(create_app(settings)) as c:
-        yield c
-
-
-@pytest.fixture(scope="module")
-def key(settings) -> str:
-    from api.keys import new_secret
-    from store.db import session_scope
-    from store.models import ApiKey
-
-    secret, prefix, digest = new_secret()
-    engine = make_engine(settings.database_url)
-    with session_scope(engine) as s:
-        s.add(ApiKey(name="textile-tests", key_hash=digest, prefix=prefix))
-    engine.dispose()
-    return secret
-
-
-@pytest.fixture(scope="module")
-def engine(settings):
-    eng = make_engine(settings.database_url)
-    yield eng
-    eng.dispose()
-
-
-@pytest.fixture(scope="module")
 def knit(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("knit") / "chain.bcc"
     path.write_bytes(chain_knit(8))

@@ -14,12 +14,10 @@ import threading
 import time
 
 import pytest
-from fastapi.testclient import TestClient
 from sqlalchemy.orm import Session
 from workerproc import chain_knit
 
 from store.blobs import BlobStore
-from store.db import make_engine
 from store.ledger import MAX_PLAN_ATTEMPTS, MAX_UNIT_ATTEMPTS
 from store.migrate import upgrade
 from store.models import TextileJob, TextileUnit
@@ -35,35 +33,6 @@ def settings(pg_schema_url, redis_url, tmp_path_factory) -> Settings:
     upgrade(pg_schema_url)
     return Settings(home=tmp_path_factory.mktemp("home"), database_url=pg_schema_url, broker_url=redis_url,
                     rate_limit_per_minute=0, textile_unit_vertices=40_000, textile_plan_jobs=1)
-
-
-@pytest.fixture(scope="module")
-def api(settings):
-    from api.main import create_app
-
-    with TestClient(create_app(settings)) as c:
-        yield c
-
-
-@pytest.fixture(scope="module")
-def key(settings) -> str:
-    from api.keys import new_secret
-    from store.db import session_scope
-    from store.models import ApiKey
-
-    secret, prefix, digest = new_secret()
-    engine = make_engine(settings.database_url)
-    with session_scope(engine) as s:
-        s.add(ApiKey(name="textile-ledger", key_hash=digest, prefix=prefix))
-    engine.dispose()
-    return secret
-
-
-@pytest.fixture(scope="module")
-def engine(settings):
-    eng = make_engine(settings.database_url)
-    yield eng
-    eng.dispose()
 
 
 def post(api, key, curves: bytes, **form) -> str:
