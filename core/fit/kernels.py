@@ -131,9 +131,9 @@ def _grid_errors(offsets, w, r, theta, s, r_mins, phases):  # pragma: no cover -
         g00 = g01 = g02 = g11 = g12 = g22 = 0.0
         h0 = h1 = h2 = rr = 0.0
         for v in range(offsets[f], offsets[f + 1]):
-            psi = s * theta[v]
-            c = np.cos(psi)
-            si = np.sin(psi)
+            e = _cis(s * theta[v])
+            c = e.real
+            si = e.imag
             wv = w[v]
             rv = r[v]
             g00 += wv
@@ -336,10 +336,12 @@ def _hump_sums(offsets, w, r, theta, lo, hi, s, phases, first, low, humps):  # p
     sin2 = np.empty(V)
     for v in prange(V):
         a = s * theta[v]
-        cos1[v] = np.cos(a)
-        sin1[v] = np.sin(a)
-        cos2[v] = np.cos(0.5 * a)
-        sin2[v] = np.sin(0.5 * a)
+        e1 = _cis(a)
+        e2 = _cis(0.5 * a)
+        cos1[v] = e1.real
+        sin1[v] = e1.imag
+        cos2[v] = e2.real
+        sin2[v] = e2.imag
     for t in prange(P * n):
         q = t // n
         f = t - q * n
@@ -595,8 +597,33 @@ def _orbit_errors(sums, inv, inv_gd, inv_gw, x, nu):  # pragma: no cover - compi
 
 @njit(cache=True, inline="always")
 def _cis(t):  # pragma: no cover - compiled
-    """``e^{it}`` of a real ``t``."""
-    return complex(np.cos(t), np.sin(t))
+    """``e^{it}`` of a real ``t``, its sine and cosine from one range reduction (within about 1 ulp).
+
+    ``t = n pi/2 + r`` with ``|r| <= pi/4`` (pi/2 in three parts, Cody and Waite: ``n`` times the
+    leading ones is exact for ``|n| < 2^20``), then the minimax polynomials of fdlibm's
+    ``__kernel_sin`` and ``__kernel_cos`` on ``r`` and the quadrant ``n mod 4``: half the time of
+    libm's separate sine and cosine, which the orbit fit's passes were spending most of theirs on.
+    Beyond ``|t| = 1e6`` libm's.
+    """
+    if abs(t) > 1e6:
+        return complex(np.cos(t), np.sin(t))
+    n = np.floor(t * 0.6366197723675814 + 0.5)
+    r = ((t - n * 1.57079632673412561417e+00) - n * 6.07710050630396597660e-11) - n * 2.02226624879595063154e-21
+    z = r * r
+    s = r + r * z * (-1.66666666666666324348e-01 + z * (8.33333333332248946124e-03 + z * (
+        -1.98412698298579493134e-04 + z * (2.75573137070700676789e-06 + z * (
+            -2.50507602534068634195e-08 + z * 1.58969099521155010221e-10)))))
+    c = 1.0 - 0.5 * z + z * z * (4.16666666666666019037e-02 + z * (-1.38888888888741095749e-03 + z * (
+        2.48015872894767294178e-05 + z * (-2.75573143513906633035e-07 + z * (
+            2.08757232129817482790e-09 + z * -1.13596475577881948265e-11)))))
+    m = int(n) & 3
+    if m == 0:
+        return complex(c, s)
+    if m == 1:
+        return complex(-s, c)
+    if m == 2:
+        return complex(-c, -s)
+    return complex(s, -c)
 
 
 @njit(cache=True, parallel=True)

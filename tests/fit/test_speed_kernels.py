@@ -40,6 +40,18 @@ def test_grid_errors_is_the_least_squares_of_eq_8():
             assert np.isclose(rad[i, f], R[np.argmin(e)], rtol=1e-9)
 
 
+def test_cis_is_e_to_the_i_t_within_two_ulp():
+    # one range reduction and fdlibm's polynomials; numpy's exp (libm) as the reference: both within
+    # an ulp of the true value, so 2 ulp (4.4e-16) apart at most, over every quadrant and the
+    # arguments the fit forms (wavenumbers up to 1e3 / cm times heights up to 1e2 cm) and up to
+    # the reduction's limit, 1e6, where libm takes over
+    g = np.random.default_rng(0)
+    t = np.concatenate([np.linspace(-np.pi, np.pi, 4001), g.uniform(-1e5, 1e5, 20000), g.uniform(-1e6, 1e6, 5000),
+                        [-1e6, 1e6, 3e7, -1e12], np.arange(-8, 9) * np.pi / 4])
+    got = np.array([kernels._cis(x) for x in t])
+    assert np.max(np.abs(got - np.exp(1j * t))) <= 4.5e-16
+
+
 def test_orbit_sums_are_the_fibers_gram_sums():
     curves, w, _, z = _curves(2)
     vertex = (np.arange(len(z)) % 7 != 0).astype(np.float64)
