@@ -597,18 +597,25 @@ def _orbit_errors(sums, inv, inv_gd, inv_gw, x, nu):  # pragma: no cover - compi
 
 @njit(cache=True, inline="always")
 def _cis(t):  # pragma: no cover - compiled
-    """``e^{it}`` of a real ``t``, its sine and cosine from one range reduction (within about 1 ulp).
+    """``e^{it}`` of a real ``t``: :func:`_cis_reduced` up to ``|t| = 1e6``, libm's beyond."""
+    if abs(t) > 1e6:
+        return complex(np.cos(t), np.sin(t))
+    return _cis_reduced(t)
+
+
+@njit(cache=True, inline="always")
+def _cis_reduced(t):  # pragma: no cover - compiled
+    """``e^{it}`` of a real ``|t| <= 1e6``, its sine and cosine from one range reduction (within about 1 ulp).
 
     ``t = n pi/2 + r`` with ``|r| <= pi/4`` (pi/2 in three parts, Cody and Waite: ``n`` times the
     leading ones is exact for ``|n| < 2^20``), then the minimax polynomials of fdlibm's
-    ``__kernel_sin`` and ``__kernel_cos`` on ``r`` and the quadrant ``n mod 4``: half the time of
-    libm's separate sine and cosine, which the orbit fit's passes were spending most of theirs on.
-    Beyond ``|t| = 1e6`` libm's.
+    ``__kernel_sin`` and ``__kernel_cos`` on ``r`` and the quadrant ``n mod 4`` by selection, no
+    branches, so that a loop of it is vectorised: half the time of libm's separate sine and
+    cosine, a fifth in such a loop.
     """
-    if abs(t) > 1e6:
-        return complex(np.cos(t), np.sin(t))
     n = np.floor(t * 0.6366197723675814 + 0.5)
-    r = ((t - n * 1.57079632673412561417e+00) - n * 6.07710050630396597660e-11) - n * 2.02226624879595063154e-21
+    r = (t - n * 1.57079632673412561417e+00) - n * 6.07710050630396597660e-11
+    r = r - n * 2.02226624879595063154e-21
     z = r * r
     s = r + r * z * (-1.66666666666666324348e-01 + z * (8.33333333332248946124e-03 + z * (
         -1.98412698298579493134e-04 + z * (2.75573137070700676789e-06 + z * (
@@ -617,13 +624,12 @@ def _cis(t):  # pragma: no cover - compiled
         2.48015872894767294178e-05 + z * (-2.75573143513906633035e-07 + z * (
             2.08757232129817482790e-09 + z * -1.13596475577881948265e-11)))))
     m = int(n) & 3
-    if m == 0:
-        return complex(c, s)
-    if m == 1:
-        return complex(-s, c)
-    if m == 2:
-        return complex(-c, -s)
-    return complex(s, -c)
+    odd = m & 1
+    re = s if odd else c
+    im = c if odd else s
+    re = -re if (m == 1 or m == 2) else re
+    im = -im if m >= 2 else im
+    return complex(re, im)
 
 
 @njit(cache=True, parallel=True)
@@ -635,10 +641,25 @@ def _orbit_sums(offsets, z, w, turn, vertex, k, q):  # pragma: no cover - compil
     ``vertex``): column 0 ``conj(g0) g1``, 1-6 ``conj(g_a) d_b`` (a-major), 7-8
     ``conj(g_a) w``, 9-17 ``conj(d_a) d_b``, 18-20 ``conj(d_a) w``, 21 ``|w|^2``.
     Every product is formed from ``e^{ikz}`` and ``e^{iqz}``, two sines and
-    cosines per vertex.
+    cosines per vertex, taken first for all vertices in one vectorised loop
+    (:func:`_cis_reduced`; :func:`_cis` if an angle may exceed its range).
     """
     n = len(offsets) - 1
     out = np.zeros((n, 22), np.complex128)
+    V = len(z)
+    eks = np.empty(V, np.complex128)
+    eqs = np.empty(V, np.complex128)
+    top = 0.0
+    for v in range(V):
+        top = max(top, abs(z[v]))
+    if max(abs(k), abs(q)) * top <= 1e6:
+        for v in prange(V):
+            eks[v] = _cis_reduced(k * z[v])
+            eqs[v] = _cis_reduced(q * z[v])
+    else:
+        for v in prange(V):
+            eks[v] = _cis(k * z[v])
+            eqs[v] = _cis(q * z[v])
     for f in prange(n):
         s_gg = s_g0 = s_g0z = s_g0d = s_g1 = s_g1z = s_g1d = s_g0w = s_g1w = 0j
         s_d = s_zd = s_dw = s_w = s_zw = 0j
@@ -646,8 +667,8 @@ def _orbit_sums(offsets, z, w, turn, vertex, k, q):  # pragma: no cover - compil
         for v in range(offsets[f], offsets[f + 1]):
             zv = z[v]
             m = vertex[v]
-            ek = _cis(k * zv)
-            eq = _cis(q * zv)
+            ek = eks[v]
+            eq = eqs[v]
             t = turn[v]
             wv = w[v]
             c0 = np.conj(ek * eq) * m  # conj(g0)

@@ -46,8 +46,8 @@ def test_cis_is_e_to_the_i_t_within_two_ulp():
     # arguments the fit forms (wavenumbers up to 1e3 / cm times heights up to 1e2 cm) and up to
     # the reduction's limit, 1e6, where libm takes over
     g = np.random.default_rng(0)
-    t = np.concatenate([np.linspace(-np.pi, np.pi, 4001), g.uniform(-1e5, 1e5, 20000), g.uniform(-1e6, 1e6, 5000),
-                        [-1e6, 1e6, 3e7, -1e12], np.arange(-8, 9) * np.pi / 4])
+    t = np.concatenate([np.linspace(-np.pi, np.pi, 4001), g.uniform(-1e5, 1e5, 20000),
+                        g.uniform(-1e6, 1e6, 5000), [-1e6, 1e6, 3e7, -1e12], np.arange(-8, 9) * np.pi / 4])
     got = np.array([kernels._cis(x) for x in t])
     assert np.max(np.abs(got - np.exp(1j * t))) <= 4.5e-16
 
