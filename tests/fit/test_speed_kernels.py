@@ -52,15 +52,18 @@ def test_cis_is_e_to_the_i_t_within_two_ulp():
     assert np.max(np.abs(got - np.exp(1j * t))) <= 4.5e-16
 
 
-def test_orbit_sums_are_the_fibers_gram_sums():
+# (2e11, 0.7): k |z| up to 1.6e12, far past the one-reduction range (there 1e-4 off): libm's sine
+# and cosine must take over
+@pytest.mark.parametrize(("k", "q"), [(2.1, -0.7), (2e11, 0.7)])
+def test_orbit_sums_are_the_fibers_gram_sums(k: float, q: float):
     curves, w, _, z = _curves(2)
     vertex = (np.arange(len(z)) % 7 != 0).astype(np.float64)
     wc = w + 1j * np.sin(z)
     turn = np.exp(2j * np.pi * (np.arange(len(z)) % 3) / 3)
-    k, q = 2.1, -0.7
     sums = kernels.orbit_sums(curves.offsets, z, wc, turn, vertex, k, q)
-    g = [np.exp(1j * (k + q) * z), np.exp(1j * (k - q) * z)]
-    d = [np.ones_like(z), z, np.exp(1j * k * z) * turn]
+    ek, eq = np.exp(1j * k * z), np.exp(1j * q * z)  # the products of the model's two turns
+    g = [ek * eq, ek * np.conj(eq)]
+    d = [np.ones_like(z), z, ek * turn]
     cols = ([np.conj(g[0]) * g[1]] + [np.conj(a) * b for a in g for b in d] + [np.conj(a) * wc for a in g]
             + [np.conj(a) * b for a in d for b in d] + [np.conj(a) * wc for a in d] + [np.abs(wc) ** 2])
     seg = curves.segment_ids()
