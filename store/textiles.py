@@ -186,15 +186,14 @@ def finish_if_complete(engine: Engine, job_id: str) -> bool:
         shas = session.scalars(select(TextileUnit.sha256).where(TextileUnit.job_id == job_id)
                                .order_by(TextileUnit.index)).all()
         etag = hashlib.sha256(" ".join([job_id, *shas]).encode()).hexdigest()[:32]
-        done = session.execute(
-            update(TextileJob)
-            .where(TextileJob.id == job_id, TextileJob.state == TextileState.RUNNING,
-                   TextileJob.units_done == TextileJob.n_units)
-            .values(state=TextileState.SUCCEEDED, finished_at=utcnow(), etag=etag,
-                    total_bytes=TextileJob.header_size + TextileJob.bytes_done)
-            .execution_options(synchronize_session=False)).rowcount
+        done = change_one(session, update(TextileJob)
+                          .where(TextileJob.id == job_id, TextileJob.state == TextileState.RUNNING,
+                                 TextileJob.units_done == TextileJob.n_units)
+                          .values(state=TextileState.SUCCEEDED, finished_at=utcnow(), etag=etag,
+                                  total_bytes=TextileJob.header_size + TextileJob.bytes_done)
+                          .execution_options(synchronize_session=False))
         session.commit()
-    return done == 1
+    return done
 
 
 def fail_job(bind: Session | Engine, job_id: str, reason: str) -> bool:
