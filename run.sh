@@ -21,9 +21,9 @@ setup() {
         # Blender as a module for the add-on's test (Python 3.11 wheels only). Its metadata
         # pins numpy<2, which it runs without; --no-deps keeps the project's numpy.
         "$VENV/bin/python" -m pip install --quiet --no-deps "bpy==$BPY_VERSION"
-        # compile the generation, bending and encoding kernels into numba's cache now, not
-        # during the first textile or yarn someone asks for
-        "$VENV/bin/python" -c "import core.textile.warm"
+        # compile the generation, bending, encoding and fit kernels into numba's cache now, not
+        # during the first textile, yarn or fit someone asks for
+        "$VENV/bin/python" -c "import core.textile.warm, core.fit.warm"
         touch "$stamp"
     fi
     vendor_three
