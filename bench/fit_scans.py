@@ -42,12 +42,13 @@ def _print_fit(case) -> None:
     fit, rep = result.params, result.report
     missed = {c: m for c, m in misses(fit, ref).items() if c not in gaps}
     bend = rep["axis"][0]
-    cover = rep["coverage"][0]
+    lost = rep["lost_material"]
     bent = f"bend R {bend['bend_radius']:.1f} cm, bow {bend['bow']:.4f}" if bend["bend_radius"] \
         else "straight"
     ex = fit.ellipse_x / truth.ellipse_x - 1
     print(f"{name:24s} {seconds:5.1f} s  K {fit.plies}/{truth.plies}  e_X {ex:+.3f}"
-          f"  m {fit.fibers_per_ply}/{truth.fibers_per_ply}  {bent}  kept {cover['kept_share']:.2f}"
+          f"  m {fit.fibers_per_ply}/{truth.fibers_per_ply}  {bent}  kept {lost['kept_share']:.2f}"
+          f"  follow bias {lost['follow_bias']:.3f}"
           f"  {'; '.join(missed.values()) or 'passes'}", flush=True)
 
 
@@ -101,7 +102,8 @@ def _figure(path: Path) -> None:
     followed = ((lo[None, :] <= planes[:, None]) & (hi[None, :] >= planes[:, None])).sum(axis=1)
     ax[2].plot(planes, pieces / truth.plies, label="pieces crossing")
     ax[2].plot(planes, followed / truth.plies,
-               label="fibers followed across gaps\n(m: their median over the middle half)")
+               label="fibers followed across gaps\n(m: their median over the middle half,"
+                     "\nover the follow bias)")
     ax[2].axhline(truth.fibers_per_ply, color="k", ls="--", lw=0.8, label="true m")
     ax[2].set_xlabel("z (cm)")
     ax[2].set_ylabel("fibers per ply")

@@ -343,7 +343,9 @@ function reportSummary(report) {
       row("Length inside the ply, difference", rel.length_inside_ply, "relative"),
       row("Length beyond the ply boundary, difference", rel.length_beyond_boundary, "relative"),
       row("Piece ends beyond the boundary, difference", rel.ends_beyond_boundary, "relative"),
-      row("Mismatch", syn.mismatch, `threshold ${fmt(syn.threshold)}`)]));
+      row("Mismatch", syn.mismatch, `threshold ${fmt(syn.threshold)}`),
+      row("Fig. 8 scatter, d_max distribution (KS)", syn.scatter?.d_max_ks, "0 = identical, 1 = disjoint"),
+      row("Fig. 8 scatter, d_min distribution (KS)", syn.scatter?.d_min_ks, "0 = identical, 1 = disjoint")]));
   }
   const d = report.damage;
   if (d) {

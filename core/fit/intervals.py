@@ -86,6 +86,16 @@ SYSTEMATIC: dict[str, float] = {
 }
 
 _BOUNDS = {"density_epsilon": (0.0, 0.5), "density_beta": (0.0, 100.0), "migration_min": (0.0, 1.0)}
+#: The parameters on the log scale whose sign means something (a pitch's handedness, the side a hair
+#: winds to); every other one is a magnitude, whose interval, on the linear scale, stops at 0.
+_SIGNED = {"fiber_pitch", "ply_pitch", "hair_span_theta.mean"}
+
+
+def _bounds(name: str) -> tuple[float, float]:
+    """The range a parameter's interval is clipped to."""
+    if name in _BOUNDS:
+        return _BOUNDS[name]
+    return (0.0, np.inf) if PARAMETERS.get(name) == "log" and name not in _SIGNED else (-np.inf, np.inf)
 
 
 def _r(v: float) -> float:
@@ -230,7 +240,7 @@ def interval(name: str, estimate: float, spread: float, scale: str, replicates: 
     h = float(np.hypot(t * spread, z * sigma))
     if scale == "log":
         return estimate * np.exp(-h), estimate * np.exp(h)
-    lo, hi = _BOUNDS.get(name, (-np.inf, np.inf))
+    lo, hi = _bounds(name)
     return max(estimate - h, lo), min(estimate + h, hi)
 
 

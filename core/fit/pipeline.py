@@ -55,7 +55,7 @@ from core.fit.plies import (
     fit_ply_helix,
 )
 from core.fit.state import FitState, SampleFit, yarn_params
-from core.fit.synthesis import Measured, calibrate_hairs, compare, pool, synthesize
+from core.fit.synthesis import Measured, calibrate_hairs, compare, pool, regenerate, synthesize
 from core.fit.synthesis import measure as measure_scan_flyaways
 from core.fit.untie import fiber_count, plane_crossings, reassign_plies, spans, untie, z_extent
 
@@ -425,6 +425,34 @@ def _coverage(state: FitState, p: SampleFit) -> Coverage:
                       state.fiber_wavenumber, (-half, half), state.migration.r_min)
 
 
+def fiber_estimate(state: FitState) -> int:
+    """m from the regular fibers followed across the scan's gaps, less what the following adds itself.
+
+    The fibers followed at the samples' middles (:func:`~core.fit.coverage.lost_share`, the
+    samples' mean weighted by length, over K) count the fibers whose length the scan lost too,
+    but the following links pieces of different fibers and carries lonely ends on, more or less
+    by the yarn and the damage. The fitted yarn, regenerated and damaged as the scan was with
+    nothing lost (:func:`~core.fit.synthesis.regenerate`), shows how many fibers it follows per
+    fiber drawn (:attr:`~core.fit.synthesis.Regenerated.follow_bias`); the scan's followed count
+    over it is m.
+
+    Parameters
+    ----------
+    state : FitState
+        A state whose samples' ``coverage`` and ``regenerated`` are set.
+
+    Returns
+    -------
+    int
+        m so estimated (at least 1), or the length's count where the regeneration follows no fiber.
+    """
+    bias = state.regenerated.follow_bias
+    if bias <= 0:
+        return state.fibers_per_ply
+    followed = float(np.average([p.coverage.followed for p in state.samples], weights=state.lengths))
+    return max(1, int(round(followed / (state.plies * bias))))
+
+
 def flyaway_stage(state: FitState, step: Step) -> None:
     """Stage ``flyaways``: rho_loop, rho_hair and the flyaway shapes (Sec. 5.2, Eq. 11), and m.
 
@@ -432,10 +460,11 @@ def flyaway_stage(state: FitState, step: Step) -> None:
     into hairs and loops (Fig. 14, :func:`~core.fit.flyaways.fit_flyaways`);
     the migration humps the loop model lifted are loops on regular fibers.
     m counts the z spans of the non-hair, non-alien curves (Sec. 4.2's
-    L_total / (L_ply K)); the regular fibers followed across the gaps of
-    lost material and counted at the sample's middle
-    (:func:`~core.fit.coverage.lost_share`) are reported beside it, not
-    used (docs/fitting.md, "lost material"). With
+    L_total / (L_ply K)), a count of what the scan kept; where the regular
+    fibers followed across the gaps of lost material, corrected by what the
+    following makes of the fitted yarn regenerated with nothing lost
+    (:func:`fiber_estimate`), are more, m is those, and the loops are
+    divided by the share kept (docs/fitting.md, "lost material"). With
     ``options.calibrate_flyaways`` the hair density and tip radius are then
     those with which the fitted yarn, regenerated and damaged as the scan
     was, shows the measured hairs (:func:`~core.fit.synthesis.calibrate_hairs`).
@@ -443,7 +472,8 @@ def flyaway_stage(state: FitState, step: Step) -> None:
     are added by the share of them the fitted yarn draws
     (:func:`~core.fit.flyaways.detectable_share`), and those on the regular
     pieces too short for Eqs. 7-8 by ``migrated_share``. Sets ``flyaways``,
-    ``hairs``, ``loops``, ``fibers_per_ply``, ``regular_loops``, ``regular_loop_count``,
+    ``hairs``, ``loops``, ``fibers_per_ply``, ``kept_share``, ``regenerated``, ``regular_loops``,
+    ``regular_loop_count``,
     ``flyaway_fields``, ``loop_share`` and ``params``.
     """
     hairs = loops = 0
@@ -461,6 +491,7 @@ def flyaway_stage(state: FitState, step: Step) -> None:
         extent_sum += extent
     total = state.total_length
     state.fibers_per_ply = fiber_count(extent_sum, total, state.plies)
+    state.kept_share = 1.0
     x, y = state.regular_xy
     reg_loops, reg_count = lifted_humps(state.humps, np.hypot(x, y) / state.density.scale, state.balanced)
     parts.append(FlyawayFit(hairs=0, loops=reg_count, hair_tips=[], loop_peaks=reg_loops,
@@ -474,8 +505,16 @@ def flyaway_stage(state: FitState, step: Step) -> None:
         state.loop_share = detectable_share(yarn_params(state), min(float(state.lengths.mean()), 2.0))
     state.params = yarn_params(state)
     state.scan = pool(scans, state.lengths)
-    if state.options.calibrate_flyaways:
-        options = state.options
+    options = state.options
+    if state.regenerated is None:
+        state.regenerated = regenerate(state.params, state.damage, float(state.lengths.max()),
+                                       state.scan.boundary, options.c_min, options.c_max)
+    m = fiber_estimate(state)
+    if m > state.fibers_per_ply:
+        state.kept_share = state.fibers_per_ply / m
+        state.fibers_per_ply = m
+        state.params = yarn_params(state)
+    if options.calibrate_flyaways:
         state.params, rounds, state.synthesis = calibrate_hairs(
             state.params, state.scan, state.damage, float(state.lengths.max()), options.c_min, options.c_max)
         state.report["hair_calibration"] = rounds
@@ -500,7 +539,8 @@ def validate_stage(state: FitState, step: Step) -> None:
         "share": [round(float(v), 6) for v in length / max(float(length.sum()), 1e-12)]}
     if state.synthesis is None and options.validate_fit and state.params.hair_density > 0:
         state.synthesis = synthesize(state.params, state.damage, float(state.lengths.max()),
-                                     state.scan.boundary, options.c_min, options.c_max)
+                                     state.scan.boundary, options.c_min, options.c_max,
+                                     rest=state.regenerated)
     if state.synthesis is not None:
         rest, hairs, drawn = state.synthesis
         check = compare(state.scan, rest, hairs, state.params.hair_density / drawn)
@@ -521,6 +561,8 @@ def validate_stage(state: FitState, step: Step) -> None:
     state.report["coverage"] = [{"kept_share": p.coverage.share, "fibers_followed": p.coverage.followed,
                                  "fibers_held": p.coverage.held, "gaps_bridged": p.coverage.links,
                                  "gap_length": p.coverage.gap_length} for p in state.samples]
+    state.report["lost_material"] = {"fibers_per_ply": state.fibers_per_ply, "kept_share": state.kept_share,
+                                     "follow_bias": state.regenerated.follow_bias}
     if options.validate_fit:
         state.report["validation"] = fit_report.validate(state.params, state.samples, state.total_length,
                                                          options)

@@ -281,6 +281,9 @@ def _scan_figure(plt, report: dict):
              f"tilt {d['end_tilt_deg'][0]:.1f} / {d['end_tilt_deg'][1]:.1f} deg"]
     if syn:
         lines.append(f"regenerated: mismatch {syn['mismatch']:.3f} (threshold {syn['threshold']:.2f})")
+        if "scatter" in syn:
+            lines.append(f"Fig. 8 scatter: KS d_max {syn['scatter']['d_max_ks']:.3f}, "
+                         f"d_min {syn['scatter']['d_min_ks']:.3f}")
     axes[0].axis("off")
     axes[0].text(0.0, 1.0, "\n".join(lines), va="top", fontsize=7.5, family="monospace")
     axes[0].set_title("what the scan did")

@@ -23,7 +23,7 @@ from core.fit.flyaways import FlyawayFit
 from core.fit.migration import LoopHumps, MigrationFit
 from core.fit.options import FitOptions, MeasuredSample
 from core.fit.plies import PlyHelix
-from core.fit.synthesis import Measured
+from core.fit.synthesis import Measured, Regenerated
 from core.fit.untie import UntiedPlies
 from core.model import MAX_FIBERS_PER_PLY, MAX_PITCH, YarnParams
 
@@ -139,7 +139,15 @@ class FitState:
     hairs, loops : int
         ``flyaways``: hairs and loops counted.
     fibers_per_ply : int
-        ``flyaways``: m, the summed z spans of the non-hair, non-alien curves / (L K).
+        ``flyaways``: m, the summed z spans of the non-hair, non-alien curves / (L K), or the
+        regular fibers followed across the scan's gaps where they are more
+        (:func:`core.fit.pipeline.fiber_estimate`).
+    kept_share : float
+        ``flyaways``: the share of the fibers' length the scan kept (the length's m over m; 1
+        where the following finds no more fibers than the length holds).
+    regenerated : Regenerated or None
+        ``flyaways``: the fitted yarn without hairs, regenerated and damaged as the scan was
+        (:func:`core.fit.synthesis.regenerate`); made once, the bootstrap's replicates reuse it.
     flyaway_fields : dict
         ``flyaways``: the flyaway fields of :class:`~core.model.YarnParams` (Sec. 5.2).
     regular_loops : list of float
@@ -185,6 +193,8 @@ class FitState:
     hairs: int = field(init=False)
     loops: int = field(init=False)
     fibers_per_ply: int = field(init=False)
+    kept_share: float = 1.0
+    regenerated: Regenerated | None = None
     flyaway_fields: dict = field(init=False)
     regular_loops: list[float] = field(init=False)
     regular_loop_count: float = 0.0
@@ -217,7 +227,8 @@ def yarn_params(state: FitState) -> YarnParams:
         fields; rho_loop is raised by the loops on regular fibers too small to
         be seen and those on the regular pieces too short for the migration
         fit, 1 / (``loop_share`` ``migrated_share``) - 1 times those counted
-        (``loop_share`` taken as at least 0.5).
+        (``loop_share`` taken as at least 0.5), and all of them over ``kept_share``: the loops
+        on the length the scan lost are not there to count.
     """
     dens, mig, fa = state.density, state.migration, state.flyaway_fields
     k_ply, (ex, ey) = state.ply_wavenumber, state.ellipse
@@ -232,7 +243,7 @@ def yarn_params(state: FitState) -> YarnParams:
         density_beta=float(np.clip(dens.beta, 0, 100)),
         fiber_pitch=float(2.0 * np.pi / state.fiber_wavenumber), migration_min=float(mig.r_min),
         migration_max=float(mig.r_max), migration_frequency=float(mig.s),
-        loop_density=fa["loop_density"] + unseen / (state.total_length * state.plies),
+        loop_density=(fa["loop_density"] + unseen / (state.total_length * state.plies)) / state.kept_share,
         hair_density=fa["hair_density"],
         loop_max_radius=fa["loop_max_radius"], hair_min_radius=fa["hair_min_radius"],
         hair_span_radius=fa["hair_span_radius"], hair_span_z=fa["hair_span_z"],

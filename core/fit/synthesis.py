@@ -23,17 +23,23 @@ inside and beyond the ply boundary, and the piece ends beyond each
 distance; its ``mismatch`` is the largest relative difference of the
 length inside the ply, the length beyond the boundary and the ends beyond
 it, and a fit whose regeneration misses by more than :data:`MISMATCH_THRESHOLD`
-says so in its report.
+says so in its report. Fig. 8's (d_min, d_max) scatter is compared beside it.
+
+:func:`regenerate` makes the yarn without its hairs on its own: the fit
+follows its fibers across their gaps as it follows the scan's
+(:func:`core.fit.coverage.lost_share`), and what the following adds on a
+scan that lost nothing corrects m (:func:`core.fit.pipeline.fiber_estimate`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from core.curves import HAIR, Curves
 from core.fit.classify import ALIEN, FLYAWAY, REGULAR, Classes, classify, radii, reclaim_plies
+from core.fit.coverage import lost_share
 from core.fit.damage import RADIUS_EDGES, ScanDamage, length_by_radius
 from core.fit.degrade import degrade
 from core.fit.flyaways import FlyawayFit, fit_flyaways, short_hairs
@@ -42,7 +48,8 @@ from core.fit.untie import reassign_plies, untie
 from core.generate import generate
 from core.model import Normal, Sample, YarnParams
 
-__all__ = ["Measured", "measure", "pool", "synthesize", "calibrate_hairs", "compare", "MISMATCH_THRESHOLD"]
+__all__ = ["Measured", "Regenerated", "measure", "pool", "regenerate", "synthesize", "calibrate_hairs",
+           "compare", "weighted_ks", "MISMATCH_THRESHOLD"]
 
 #: The largest relative difference between the measured and the regenerated scan a fit passes with.
 #: Flyaway densities are held to 30 % (tests/fit/acceptance.py); a regeneration that lays 25 % more
@@ -50,6 +57,7 @@ __all__ = ["Measured", "measure", "pool", "synthesize", "calibrate_hairs", "comp
 MISMATCH_THRESHOLD = 0.25
 _MIN_HAIRS = 300  # hairs regenerated at least, so that their share is known to about 6 %
 _MAX_REGENERATIONS = 4
+_FOLLOW_REGENERATIONS = 3  # whose fibers followed are averaged (core.fit.pipeline.fiber_estimate)
 
 
 @dataclass(frozen=True)
@@ -60,7 +68,8 @@ class Measured:
     normalised radius (:data:`core.fit.damage.RADIUS_EDGES`); ``ends`` the piece ends
     beyond each bin's lower edge, the sample's own ends left out; ``boundary`` the flyaway
     threshold (normalised, mean over the plies); ``per`` the sample's length times K, which
-    the split's totals are divided by.
+    the split's totals are divided by; ``scatter`` Fig. 8's scatter of the curves on the yarn
+    (the aliens left out), one row (d_min, d_max, vertices) per curve.
     """
 
     flyaways: FlyawayFit
@@ -68,6 +77,7 @@ class Measured:
     ends: np.ndarray
     boundary: float
     per: float
+    scatter: np.ndarray = field(default_factory=lambda: np.empty((0, 3)))
 
     @property
     def reach(self) -> float:
@@ -147,8 +157,9 @@ def measure(untied: Curves, radius: np.ndarray, classes: Classes, ply: np.ndarra
     on = untied.select(keep)
     r_on = radius[np.repeat(keep, untied.counts)]
     per = (z_range[1] - z_range[0]) * plies
+    scatter = np.column_stack([classes.d_min[keep], classes.d_max[keep], untied.counts[keep]]).astype(float)
     return Measured(found, length_by_radius(on, r_on) / per, _ends_beyond(on, r_on, z_range, margin) / per,
-                    float(np.mean(classes.flyaway_threshold)), per)
+                    float(np.mean(classes.flyaway_threshold)), per, scatter)
 
 
 def pool(parts: list[Measured], lengths: np.ndarray) -> Measured:
@@ -180,7 +191,7 @@ def pool(parts: list[Measured], lengths: np.ndarray) -> Measured:
     return Measured(found, sum(wi * m.length for wi, m in zip(w, parts)),
                     sum(wi * m.ends for wi, m in zip(w, parts)),
                     float(np.average([m.boundary for m in parts], weights=w)),
-                    float(sum(m.per for m in parts)))
+                    float(sum(m.per for m in parts)), np.concatenate([m.scatter for m in parts]))
 
 
 def _helix(params: YarnParams) -> PlyHelix:
@@ -200,10 +211,11 @@ def _damaged(curves: Curves, damage: ScanDamage, seed: int) -> Curves:
 
 
 def _split(curves: Curves, params: YarnParams, boundary: float, length: float, c_min: float, c_max: float,
-           gap: float, alien: np.ndarray | None = None) -> tuple[Measured, np.ndarray]:
+           gap: float, alien: np.ndarray | None = None) -> tuple[Measured, np.ndarray, float]:
     """Regenerated, damaged ``curves`` measured as the scan was, split at the scan's ``boundary``.
 
-    Returns the measurement and the alien thresholds used (Eq. 6's own, unless ``alien`` is given).
+    Returns the measurement, the alien thresholds used (Eq. 6's own, unless ``alien`` is given) and
+    the regular fibers followed across their gaps (:func:`core.fit.coverage.lost_share`), per ply.
     """
     helix = _helix(params)
     ex, ey = params.ellipse_x, params.ellipse_y
@@ -225,13 +237,54 @@ def _split(curves: Curves, params: YarnParams, boundary: float, length: float, c
         ply = again
         un, r, classes = classes_of(ply)
     whole = short_hairs(un, r) & (classes.label == REGULAR)
-    measured = measure(un, r, classes, ply, whole, (ex, ey), (-0.5 * length, 0.5 * length),
-                       float(2.0 * np.pi / params.fiber_pitch), params.plies, gap=gap)
-    return measured, classes.alien_threshold
+    z_range, q = (-0.5 * length, 0.5 * length), float(2.0 * np.pi / params.fiber_pitch)
+    measured = measure(un, r, classes, ply, whole, (ex, ey), z_range, q, params.plies, gap=gap)
+    regular = (classes.label == REGULAR) & ~whole
+    followed = lost_share(un.select(regular), ply[regular], ex, ey, q, z_range, params.migration_min).followed
+    return measured, classes.alien_threshold, followed / params.plies
+
+
+@dataclass(frozen=True)
+class Regenerated:
+    """The fitted yarn without its hairs, regenerated, damaged as the scan was and measured alike.
+
+    ``measured`` is its measurement, ``alien`` the alien thresholds of Eq. 6 its split took (the
+    hairs are split with the same), ``followed`` its regular fibers followed across their gaps per
+    ply (:func:`core.fit.coverage.lost_share`) and ``drawn`` the m it was generated with.
+    """
+
+    measured: Measured
+    alien: np.ndarray
+    followed: float
+    drawn: int
+
+    @property
+    def follow_bias(self) -> float:
+        """Fibers followed per fiber drawn: what the following makes of a scan that lost nothing."""
+        return self.followed / self.drawn if self.drawn > 0 else 1.0
+
+
+def regenerate(params: YarnParams, damage: ScanDamage, length: float, boundary: float, c_min: float,
+               c_max: float, seed: int = 1) -> Regenerated:
+    """The fitted yarn without its hairs regenerated, damaged as measured (nothing lost) and measured
+    as the scan was (arguments as :func:`synthesize`'s).
+
+    The measurement is that of seed ``seed``; the fibers followed are the mean over
+    :data:`_FOLLOW_REGENERATIONS` seeds from it (one regeneration's count spreads by 3-5 %).
+    """
+    followed, first = [], None
+    for j in range(_FOLLOW_REGENERATIONS):
+        yarn = generate(params, Sample(length=length, spacing=0.01), seed=seed + j)
+        split = _split(_damaged(yarn.select(yarn.kind != HAIR), damage, seed + j), params, boundary, length,
+                       c_min, c_max, damage.gap_segments)
+        first = first or split
+        followed.append(split[2])
+    return Regenerated(first[0], first[1], float(np.mean(followed)), params.fibers_per_ply)
 
 
 def synthesize(params: YarnParams, damage: ScanDamage, length: float, boundary: float, c_min: float,
-               c_max: float, seed: int = 1) -> tuple[Measured, Measured, float]:
+               c_max: float, seed: int = 1,
+               rest: Regenerated | None = None) -> tuple[Measured, Measured, float]:
     """The fitted yarn regenerated, damaged as measured and measured as the scan was.
 
     The hairs are regenerated apart from the loops and fibers: the yarn
@@ -255,6 +308,9 @@ def synthesize(params: YarnParams, damage: ScanDamage, length: float, boundary: 
         Eq. 6's constants (the alien curves).
     seed : int
         Seed of the generator and of the damage.
+    rest : Regenerated, optional
+        The yarn without its hairs as :func:`regenerate` made it with this ``seed``, when it
+        was made already.
 
     Returns
     -------
@@ -265,16 +321,16 @@ def synthesize(params: YarnParams, damage: ScanDamage, length: float, boundary: 
     sample = Sample(length=length, spacing=0.01)
     per_yarn = params.hair_density * length * params.plies
     reps = int(np.clip(np.ceil(_MIN_HAIRS / max(per_yarn, 1e-9)), 1, _MAX_REGENERATIONS))
-    yarn = generate(params, sample, seed=seed)
-    gap = damage.gap_segments
-    rest, alien = _split(_damaged(yarn.select(yarn.kind != HAIR), damage, seed), params, boundary, length,
-                         c_min, c_max, gap)
+    if rest is None:
+        rest = regenerate(params, damage, length, boundary, c_min, c_max, seed)
     found = []
     for j in range(reps):
-        y = yarn if j == 0 else generate(params, sample, seed=seed + j)
+        y = generate(params, sample, seed=seed + j)
         hairs = _damaged(y.select(y.kind == HAIR), damage, seed + 7919 * (j + 1))
         if len(hairs):
-            found.append(_split(hairs, params, boundary, length, c_min, c_max, gap, alien)[0])
+            found.append(_split(hairs, params, boundary, length, c_min, c_max, damage.gap_segments,
+                                rest.alien)[0])
+    rest = rest.measured
     hairs = _sum(found, rest) if found else Measured(FlyawayFit(0, 0, [], [], [], [], 0.0), 0 * rest.length,
                                                         0 * rest.ends, boundary, rest.per)
     return rest, hairs, params.hair_density * reps
@@ -284,7 +340,8 @@ def _sum(parts: list[Measured], like: Measured) -> Measured:
     """Measurements of independent regenerations of one sample added up (per cm and ply of one)."""
     pooled = pool(parts, np.ones(len(parts)))
     n = len(parts)
-    return Measured(pooled.flyaways, pooled.length * n, pooled.ends * n, pooled.boundary, like.per)
+    return Measured(pooled.flyaways, pooled.length * n, pooled.ends * n, pooled.boundary, like.per,
+                    np.concatenate([m.scatter for m in parts]))
 
 
 def _tip(found: FlyawayFit) -> float:
@@ -379,6 +436,52 @@ def _scaled(v: Normal, ratio: float) -> Normal:
     return Normal(mean=v.mean * ratio, std=v.std * ratio)
 
 
+def weighted_ks(a: np.ndarray, wa: np.ndarray, b: np.ndarray, wb: np.ndarray) -> float:
+    """The Kolmogorov distance between two weighted samples' distributions (0 where either is empty).
+
+    Parameters
+    ----------
+    a, b : ndarray
+        The two samples.
+    wa, wb : ndarray
+        Their weights (non-negative).
+
+    Returns
+    -------
+    float
+        The largest difference of the two weighted empirical distribution functions.
+    """
+    if len(a) == 0 or len(b) == 0 or wa.sum() <= 0 or wb.sum() <= 0:
+        return 0.0
+    at = np.union1d(a, b)
+
+    def cdf(x: np.ndarray, w: np.ndarray) -> np.ndarray:
+        order = np.argsort(x, kind="stable")
+        cum = np.concatenate([[0.0], np.cumsum(w[order])]) / w.sum()
+        return cum[np.searchsorted(x[order], at, side="right")]
+
+    return float(np.max(np.abs(cdf(a, wa) - cdf(b, wb))))
+
+
+def _scatter_distance(measured: Measured, rest: Measured, hairs: Measured, hair_share: float) -> dict:
+    """Fig. 8's (d_min, d_max) scatter of the scan against the regenerated one: the Kolmogorov
+    distance of each coordinate's distribution, curves weighted by their vertices (the regenerated
+    hairs by the fitted density's share of them too), and the quantiles of d_max."""
+    m = measured.scatter
+    g = np.concatenate([rest.scatter, hairs.scatter])
+    wg = np.concatenate([rest.scatter[:, 2], hair_share * hairs.scatter[:, 2]])
+    out = {f"{name}_ks": round(weighted_ks(m[:, k], m[:, 2], g[:, k], wg), 6)
+           for k, name in enumerate(("d_min", "d_max"))}
+    levels = (0.5, 0.9, 0.99)
+    for what, (x, w) in {"measured": (m[:, 1], m[:, 2]), "regenerated": (g[:, 1], wg)}.items():
+        if len(x) and w.sum() > 0:
+            order = np.argsort(x)
+            at = np.minimum(np.searchsorted(np.cumsum(w[order]) / w.sum(), levels), len(x) - 1)
+            out[f"d_max_quantiles_{what}"] = [round(float(v), 6) for v in x[order][at]]
+    out["quantile_levels"] = list(levels)
+    return out
+
+
 def compare(measured: Measured, rest: Measured, hairs: Measured, hair_share: float) -> dict:
     """The measured and the regenerated scan on the radial statistics, and their mismatch.
 
@@ -396,7 +499,9 @@ def compare(measured: Measured, rest: Measured, hairs: Measured, hair_share: flo
     dict
         Both profiles (length per cm per ply in each radius bin, ends beyond each bin's
         lower edge), the three compared figures of each and ``mismatch``, the largest
-        relative difference, with ``threshold`` (:data:`MISMATCH_THRESHOLD`) and ``ok``.
+        relative difference, with ``threshold`` (:data:`MISMATCH_THRESHOLD`) and ``ok``;
+        ``scatter``, Fig. 8's scatter compared (:func:`weighted_ks` of d_min and of d_max,
+        d_max's quantiles), reported beside the mismatch, not part of it.
     """
     length = rest.length + hair_share * hairs.length
     ends = rest.ends + hair_share * hairs.ends
@@ -415,4 +520,5 @@ def compare(measured: Measured, rest: Measured, hairs: Measured, hair_share: flo
             "measured": dict(zip(names, rounded(m))), "regenerated": dict(zip(names, rounded(g))),
             "relative_difference": dict(zip(names, rounded(rel))),
             "mismatch": round(mismatch, 6), "threshold": MISMATCH_THRESHOLD,
-            "ok": mismatch <= MISMATCH_THRESHOLD}
+            "ok": mismatch <= MISMATCH_THRESHOLD,
+            "scatter": _scatter_distance(measured, rest, hairs, hair_share)}

@@ -88,6 +88,12 @@ def test_interval_bounds():
     assert (lo, hi) == pytest.approx((40.0 * np.exp(-0.1645), 40.0 * np.exp(0.1645)), rel=1e-3)
     lo, hi = interval("migration_min", 0.95, 0.05, "linear", 6, sigma=0.0)
     assert hi == 1.0 and lo == pytest.approx(0.95 - 2.015 * 0.05, rel=1e-3)
+    # a magnitude whose replicates reach 0 (no loop found) is on the linear scale: it stops at 0,
+    # where a signed quantity (the hairs' winding) goes on past it
+    loops = interval("loop_density", 0.5, 1.0, "linear", 6, sigma=0.0)
+    assert loops == pytest.approx((0.0, 0.5 + 2.015), rel=1e-3)
+    winding = interval("hair_span_theta.mean", 0.5, 1.0, "linear", 6, sigma=0.0)
+    assert winding[0] == pytest.approx(0.5 - 2.015, rel=1e-3)
 
 
 def test_a_left_handed_pitch_has_the_interval_of_its_magnitude():

@@ -45,13 +45,12 @@ CASES = [
     ("bent", random_params(1), 2.0, 1, replace(BASE, bend_radius=12.0, bend_azimuth=0.7), False, set()),
     ("bent tracked", random_params(2), 2.0, 2, replace(BASE, bend_radius=15.0, bend_azimuth=2.0), True,
      set()),
-    # m -27 % and -25 %: it is the length's count (Sec. 4.2), which lost length lowers; the fibers
-    # followed across the gaps (the report's coverage) give -8 % and -7 % here but run 10-24 % high
-    # on the external set, so they are not used (docs/fitting.md, "lost material"). rho_loop -36 %
-    # and -47 % (tolerance 30 %): the loops on the lost 30 % of the length are not there to count,
-    # and with the humps that breaks cut open to loops fewer of the humps whose centre a piece holds
-    # are lifted (docs/fitting.md, known gaps)
-    ("lost material", random_params(1), 1.0, 1, LOSS, False, {"loop_density", "fibers_per_ply"}),
+    # m from the fibers followed across the gaps, less what the following adds on the fitted yarn
+    # regenerated with nothing lost (docs/fitting.md, "lost material"): 57 against 63 (the length's
+    # count: 46), rho_loop 0.81 of the truth; tracked, m 62 against 73 (-15 %, the length's count
+    # 53) and rho_loop 0.63: on this yarn the following finds 9 % fewer fibers than there are where
+    # 30 % of the length is lost (loss hides fibers from it), and 6 % more where nothing is
+    ("lost material", random_params(1), 1.0, 1, LOSS, False, set()),
     ("lost material tracked", random_params(2), 1.0, 2, LOSS, True, {"fibers_per_ply", "loop_density"}),
     # a tracker that lags 0.7 rad behind the plies (more than half the 0.79 rad between two of
     # four plies), reports them 4 % too close to the axis and wanders by 5 % of their distance

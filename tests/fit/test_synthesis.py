@@ -12,10 +12,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy import stats
 
 from core.fit.damage import measure_scan
 from core.fit.degrade import degrade
-from core.fit.synthesis import MISMATCH_THRESHOLD, Measured, compare, synthesize
+from core.fit.synthesis import MISMATCH_THRESHOLD, Measured, compare, synthesize, weighted_ks
 from core.generate import generate
 from core.model import Sample
 from core.presets import load_preset
@@ -31,8 +32,9 @@ def setting():
 def _scan(params, damage, seed: int) -> Measured:
     rest, hairs, drawn = synthesize(params, damage, 1.0, 1.2, 2.0, 2.0, seed=seed)
     share = params.hair_density / drawn
+    scatter = np.concatenate([rest.scatter, hairs.scatter * np.array([1.0, 1.0, share])])
     return Measured(rest.flyaways, rest.length + share * hairs.length, rest.ends + share * hairs.ends,
-                    rest.boundary, rest.per)
+                    rest.boundary, rest.per, scatter)
 
 
 def test_a_yarn_reproduces_its_own_scan(setting) -> None:
@@ -52,3 +54,25 @@ def test_three_times_the_hairs_is_a_mismatch(setting) -> None:
     assert not check["ok"]
     assert check["relative_difference"]["length_beyond_boundary"] > MISMATCH_THRESHOLD
     assert np.isfinite(check["mismatch"])
+
+
+def test_fig8_scatter_tells_three_times_the_hairs(setting) -> None:
+    # Fig. 8's d_max distribution, reported beside the mismatch: the yarn's own scan lies closer to
+    # its regeneration than the same regeneration with three times the hairs
+    params, damage = setting
+    measured = _scan(params, damage, seed=11)
+    rest, hairs, drawn = synthesize(params, damage, 1.0, 1.2, 2.0, 2.0, seed=1)
+    same = compare(measured, rest, hairs, params.hair_density / drawn)["scatter"]
+    more = compare(measured, rest, hairs, 3 * params.hair_density / drawn)["scatter"]
+    assert same["d_max_ks"] < more["d_max_ks"]
+    assert more["d_max_quantiles_regenerated"][2] > more["d_max_quantiles_measured"][2]
+
+
+def test_weighted_ks_is_the_two_sample_statistic():
+    # equal weights: the two-sample Kolmogorov statistic (scipy's); weights count as repeats
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(0, 1, 200), rng.normal(0.3, 1.2, 150)
+    assert weighted_ks(a, np.ones(200), b, np.ones(150)) == pytest.approx(stats.ks_2samp(a, b).statistic)
+    twice = weighted_ks(a, np.full(200, 2.0), b, np.ones(150))
+    assert twice == pytest.approx(weighted_ks(np.repeat(a, 2), np.ones(400), b, np.ones(150)))
+    assert weighted_ks(a, np.ones(200), a[:0], np.ones(0)) == 0.0
