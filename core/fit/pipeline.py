@@ -55,7 +55,7 @@ from core.fit.plies import (
     fit_ply_helix,
 )
 from core.fit.state import FitState, SampleFit, yarn_params
-from core.fit.synthesis import Measured, calibrate_hairs, compare, pool, regenerate, synthesize
+from core.fit.synthesis import Measured, Regenerated, calibrate_hairs, compare, pool, regenerate, synthesize
 from core.fit.synthesis import measure as measure_scan_flyaways
 from core.fit.untie import fiber_count, plane_crossings, reassign_plies, spans, untie, z_extent
 
@@ -425,28 +425,30 @@ def _coverage(state: FitState, p: SampleFit) -> Coverage:
                       state.fiber_wavenumber, (-half, half), state.migration.r_min)
 
 
-def fiber_estimate(state: FitState) -> int:
+def fiber_estimate(state: FitState, regenerated: Regenerated) -> int:
     """m from the regular fibers followed across the scan's gaps, less what the following adds itself.
 
     The fibers followed at the samples' middles (:func:`~core.fit.coverage.lost_share`, the
     samples' mean weighted by length, over K) count the fibers whose length the scan lost too,
-    but the following links pieces of different fibers and carries lonely ends on, more or less
-    by the yarn and the damage. The fitted yarn, regenerated and damaged as the scan was with
-    nothing lost (:func:`~core.fit.synthesis.regenerate`), shows how many fibers it follows per
-    fiber drawn (:attr:`~core.fit.synthesis.Regenerated.follow_bias`); the scan's followed count
-    over it is m.
+    but the following links pieces of different fibers and carries lonely ends on, and where
+    length is lost it loses fibers, more or less by the yarn and the damage. A regeneration of
+    the fitted yarn damaged as the scan was (:func:`~core.fit.synthesis.regenerate`) shows how
+    many fibers it follows per fiber drawn (:attr:`~core.fit.synthesis.Regenerated.follow_bias`);
+    the scan's followed count over it is m.
 
     Parameters
     ----------
     state : FitState
-        A state whose samples' ``coverage`` and ``regenerated`` are set.
+        A state whose samples' ``coverage`` is set.
+    regenerated : Regenerated
+        The regeneration whose follow bias corrects the count.
 
     Returns
     -------
     int
         m so estimated (at least 1), or the length's count where the regeneration follows no fiber.
     """
-    bias = state.regenerated.follow_bias
+    bias = regenerated.follow_bias
     if bias <= 0:
         return state.fibers_per_ply
     followed = float(np.average([p.coverage.followed for p in state.samples], weights=state.lengths))
@@ -463,8 +465,10 @@ def flyaway_stage(state: FitState, step: Step) -> None:
     L_total / (L_ply K)), a count of what the scan kept; where the regular
     fibers followed across the gaps of lost material, corrected by what the
     following makes of the fitted yarn regenerated with nothing lost
-    (:func:`fiber_estimate`), are more, m is those, and the loops are
-    divided by the share kept (docs/fitting.md, "lost material"). With
+    (:func:`fiber_estimate`), are more, the yarn is regenerated at that m
+    with as much lost as the scan lacks, m is the count corrected by that
+    regeneration's following (at least the length's count), and the loops
+    are divided by the share kept (docs/fitting.md, "lost material"). With
     ``options.calibrate_flyaways`` the hair density and tip radius are then
     those with which the fitted yarn, regenerated and damaged as the scan
     was, shows the measured hairs (:func:`~core.fit.synthesis.calibrate_hairs`).
@@ -472,7 +476,7 @@ def flyaway_stage(state: FitState, step: Step) -> None:
     are added by the share of them the fitted yarn draws
     (:func:`~core.fit.flyaways.detectable_share`), and those on the regular
     pieces too short for Eqs. 7-8 by ``migrated_share``. Sets ``flyaways``,
-    ``hairs``, ``loops``, ``fibers_per_ply``, ``kept_share``, ``regenerated``, ``regular_loops``,
+    ``hairs``, ``loops``, ``fibers_per_ply``, ``kept_share``, ``regenerated``, ``lossy``, ``regular_loops``,
     ``regular_loop_count``,
     ``flyaway_fields``, ``loop_share`` and ``params``.
     """
@@ -509,9 +513,16 @@ def flyaway_stage(state: FitState, step: Step) -> None:
     if state.regenerated is None:
         state.regenerated = regenerate(state.params, state.damage, float(state.lengths.max()),
                                        state.scan.boundary, options.c_min, options.c_max)
-    m = fiber_estimate(state)
-    if m > state.fibers_per_ply:
-        state.kept_share = state.fibers_per_ply / m
+    held = state.fibers_per_ply
+    m = fiber_estimate(state, state.regenerated)
+    if m > held:
+        if state.lossy is None:
+            state.lossy = regenerate(state.params.replace(fibers_per_ply=m), state.damage,
+                                     float(state.lengths.max()), state.scan.boundary, options.c_min,
+                                     options.c_max, lost=1.0 - held / m)
+        m = max(held, fiber_estimate(state, state.lossy))
+    if m > held:
+        state.kept_share = held / m
         state.fibers_per_ply = m
         state.params = yarn_params(state)
     if options.calibrate_flyaways:
@@ -561,8 +572,10 @@ def validate_stage(state: FitState, step: Step) -> None:
     state.report["coverage"] = [{"kept_share": p.coverage.share, "fibers_followed": p.coverage.followed,
                                  "fibers_held": p.coverage.held, "gaps_bridged": p.coverage.links,
                                  "gap_length": p.coverage.gap_length} for p in state.samples]
-    state.report["lost_material"] = {"fibers_per_ply": state.fibers_per_ply, "kept_share": state.kept_share,
-                                     "follow_bias": state.regenerated.follow_bias}
+    state.report["lost_material"] = {
+        "fibers_per_ply": state.fibers_per_ply, "kept_share": state.kept_share,
+        "follow_bias": state.regenerated.follow_bias,
+        "follow_bias_lost": state.lossy.follow_bias if state.lossy is not None else None}
     if options.validate_fit:
         state.report["validation"] = fit_report.validate(state.params, state.samples, state.total_length,
                                                          options)

@@ -148,6 +148,9 @@ class FitState:
     regenerated : Regenerated or None
         ``flyaways``: the fitted yarn without hairs, regenerated and damaged as the scan was
         (:func:`core.fit.synthesis.regenerate`); made once, the bootstrap's replicates reuse it.
+    lossy : Regenerated or None
+        ``flyaways``: the same at the m the following gives, with as large a share of its pieces
+        lost as the scan lacks; made where that m is more than the length's count, once.
     flyaway_fields : dict
         ``flyaways``: the flyaway fields of :class:`~core.model.YarnParams` (Sec. 5.2).
     regular_loops : list of float
@@ -195,6 +198,7 @@ class FitState:
     fibers_per_ply: int = field(init=False)
     kept_share: float = 1.0
     regenerated: Regenerated | None = None
+    lossy: Regenerated | None = None
     flyaway_fields: dict = field(init=False)
     regular_loops: list[float] = field(init=False)
     regular_loop_count: float = 0.0

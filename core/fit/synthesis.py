@@ -265,21 +265,48 @@ class Regenerated:
 
 
 def regenerate(params: YarnParams, damage: ScanDamage, length: float, boundary: float, c_min: float,
-               c_max: float, seed: int = 1) -> Regenerated:
-    """The fitted yarn without its hairs regenerated, damaged as measured (nothing lost) and measured
-    as the scan was (arguments as :func:`synthesize`'s).
+               c_max: float, seed: int = 1, lost: float = 0.0) -> Regenerated:
+    """The fitted yarn regenerated, damaged as measured and measured as the scan was (arguments as
+    :func:`synthesize`'s).
 
-    The measurement is that of seed ``seed``; the fibers followed are the mean over
-    :data:`_FOLLOW_REGENERATIONS` seeds from it (one regeneration's count spreads by 3-5 %).
+    The measurement is that of the yarn without its hairs, seed ``seed``. The fibers followed are
+    those of the whole yarn, hairs too (the scan's regular curves hold the hairs that pass for
+    regular ones), the mean over :data:`_FOLLOW_REGENERATIONS` seeds from ``seed`` (one
+    regeneration's count spreads by 3-5 %).
+
+    Parameters
+    ----------
+    params : YarnParams
+        The fitted parameters.
+    damage : ScanDamage
+        The damage measured on the scan.
+    length : float
+        The regenerated sample's length (cm).
+    boundary : float
+        The scan's flyaway threshold (normalised, :attr:`Measured.boundary`).
+    c_min, c_max : float
+        Eq. 6's constants.
+    seed : int
+        The first regeneration's seed.
+    lost : float
+        The share of the pieces taken out at random after the damage (0: nothing lost).
+
+    Returns
+    -------
+    Regenerated
+        The measurement, its alien thresholds, the fibers followed per ply and the m drawn.
     """
-    followed, first = [], None
+    followed, measured = [], None
     for j in range(_FOLLOW_REGENERATIONS):
         yarn = generate(params, Sample(length=length, spacing=0.01), seed=seed + j)
-        split = _split(_damaged(yarn.select(yarn.kind != HAIR), damage, seed + j), params, boundary, length,
-                       c_min, c_max, damage.gap_segments)
-        first = first or split
-        followed.append(split[2])
-    return Regenerated(first[0], first[1], float(np.mean(followed)), params.fibers_per_ply)
+        if measured is None:
+            rest = _damaged(yarn.select(yarn.kind != HAIR), damage, seed)
+            measured = _split(rest, params, boundary, length, c_min, c_max, damage.gap_segments)
+        pieces = _damaged(yarn, damage, seed + j)
+        if lost > 0:
+            pieces = pieces.select(np.random.default_rng([seed + j, 1]).random(len(pieces)) >= lost)
+        followed.append(_split(pieces, params, boundary, length, c_min, c_max, damage.gap_segments)[2])
+    return Regenerated(measured[0], measured[1], float(np.mean(followed)), params.fibers_per_ply)
 
 
 def synthesize(params: YarnParams, damage: ScanDamage, length: float, boundary: float, c_min: float,

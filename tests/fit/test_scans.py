@@ -45,11 +45,13 @@ CASES = [
     ("bent", random_params(1), 2.0, 1, replace(BASE, bend_radius=12.0, bend_azimuth=0.7), False, set()),
     ("bent tracked", random_params(2), 2.0, 2, replace(BASE, bend_radius=15.0, bend_azimuth=2.0), True,
      set()),
-    # m from the fibers followed across the gaps, less what the following adds on the fitted yarn
-    # regenerated with nothing lost (docs/fitting.md, "lost material"): 57 against 63 (the length's
-    # count: 46), rho_loop 0.81 of the truth; tracked, m 62 against 73 (-15 %, the length's count
-    # 53) and rho_loop 0.63: on this yarn the following finds 9 % fewer fibers than there are where
-    # 30 % of the length is lost (loss hides fibers from it), and 6 % more where nothing is
+    # m from the fibers followed across the gaps, less what the following adds and loses on the
+    # fitted yarn regenerated as damaged and as lost as the scan (docs/fitting.md, "lost material"):
+    # 60 against 63 (the length's count: 46), rho_loop 0.85 of the truth. Tracked, m 63 against 73
+    # (-14 %; the length's count 53) and rho_loop 0.64: on this yarn the following finds 9 % fewer
+    # fibers than there are, and its regenerations follow 13 % more than they hold lost or not,
+    # hairs that pass for regular fibers among them; with the humps that breaks cut open to loops
+    # fewer of the humps whose centre a piece holds are lifted
     ("lost material", random_params(1), 1.0, 1, LOSS, False, set()),
     ("lost material tracked", random_params(2), 1.0, 2, LOSS, True, {"fibers_per_ply", "loop_density"}),
     # a tracker that lags 0.7 rad behind the plies (more than half the 0.79 rad between two of
