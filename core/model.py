@@ -23,10 +23,11 @@ import math
 from pathlib import Path
 from typing import Annotated
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-__all__ = ["Normal", "YarnParams", "Sample", "json_schema", "write_json_schema", "flyaway_bound_problem",
-           "MAX_PLIES", "MAX_FIBERS_PER_PLY", "MAX_SAMPLE_LENGTH"]
+__all__ = ["Normal", "YarnParams", "Sample", "sample_steps", "json_schema", "write_json_schema",
+           "flyaway_bound_problem", "MAX_PLIES", "MAX_FIBERS_PER_PLY", "MAX_SAMPLE_LENGTH"]
 
 MAX_PLIES = 16
 MAX_FIBERS_PER_PLY = 5000
@@ -268,12 +269,31 @@ class Sample(BaseModel):
 
     @property
     def steps(self) -> int:
-        """n: vertices per regular fiber."""
-        return max(2, math.ceil(self.length / self.spacing - 1e-9))
+        """n: vertices per regular fiber (:func:`sample_steps`)."""
+        return int(sample_steps(self.length, self.spacing))
 
     @property
     def z_range(self) -> tuple[float, float]:
         return (-0.5 * self.length, 0.5 * self.length)
+
+
+def sample_steps(length, spacing: float) -> np.ndarray:
+    """n, the vertices per regular fiber of samples of ``length`` at ``spacing``:
+    ``max(2, ceil(length / spacing - 1e-9))`` (:attr:`Sample.steps` of each).
+
+    Parameters
+    ----------
+    length : float or ndarray
+        The samples' lengths.
+    spacing : float
+        Their vertex spacing.
+
+    Returns
+    -------
+    ndarray of int64
+        n of each length (0-d for a number).
+    """
+    return np.maximum(np.ceil(np.asarray(length, np.float64) / spacing - 1e-9), 2).astype(np.int64)
 
 
 def json_schema() -> dict:

@@ -8,9 +8,9 @@ streaming vertex kernel), on the counter-based draws of
 :mod:`~core.generate.random`.
 """
 
-from core.generate.stream import YarnPlan, generate, plan_yarn, vertex_bound
+from core.generate.stream import YarnPlan, generate, plan_yarn, vertex_bound, vertex_bounds
 
-__all__ = ["generate", "plan_yarn", "vertex_bound", "YarnPlan", "GENERATOR_VERSION"]
+__all__ = ["generate", "plan_yarn", "vertex_bound", "vertex_bounds", "YarnPlan", "GENERATOR_VERSION"]
 
 # Bumped whenever the same (params, sample, seed) would give different fibers (ETags depend on it).
 GENERATOR_VERSION = "1"

@@ -51,7 +51,7 @@ from core.generate.plying import roll
 from core.generate.random import STREAM_HAIR_PERTURB, stream_key
 
 __all__ = ["LoopPlan", "HairPlan", "plan_loops", "plan_hairs", "apply_loops", "hair_points", "hair_steps",
-           "flyaway_count", "HAIR_VERTICES", "LOOP_HALF_SPAN", "LOOP_MIN_GAIN"]
+           "flyaway_count", "flyaway_counts", "HAIR_VERTICES", "LOOP_HALF_SPAN", "LOOP_MIN_GAIN"]
 
 HAIR_VERTICES = 101
 LOOP_HALF_SPAN = 10
@@ -61,7 +61,8 @@ MIN_ACCEPTANCE = 1e-7  # a loop radius accepted less often than this is refused 
 
 
 def flyaway_count(density: float, length: float) -> int:
-    """round(rho L), rounding halves away from zero as the authors' generator does.
+    """round(rho L), rounding halves away from zero as the authors' generator does
+    (:func:`flyaway_counts` of one length).
 
     Parameters
     ----------
@@ -75,7 +76,25 @@ def flyaway_count(density: float, length: float) -> int:
     int
         Flyaways per ply.
     """
-    return int(math.floor(density * length + 0.5))
+    return int(flyaway_counts(density, length))
+
+
+def flyaway_counts(density: float, length) -> np.ndarray:
+    """round(rho L) of each length L, rounding halves away from zero: ``floor(rho L + 0.5)``.
+
+    Parameters
+    ----------
+    density : float
+        rho_loop or rho_hair, per unit length per ply.
+    length : float or ndarray
+        The samples' lengths.
+
+    Returns
+    -------
+    ndarray of int64
+        Flyaways per ply of each length (0-d for a number).
+    """
+    return np.floor(density * np.asarray(length, np.float64) + 0.5).astype(np.int64)
 
 
 # -- loops ------------------------------------------------------------------------------------

@@ -26,6 +26,7 @@ from core.generate.flyaways import (
     LoopPlan,
     apply_loops,
     flyaway_count,
+    flyaway_counts,
     hair_points,
     plan_hairs,
     plan_loops,
@@ -33,7 +34,7 @@ from core.generate.flyaways import (
 from core.generate.perturb import FIBER_AMPLITUDE, FIBER_EVENT, perturbation
 from core.generate.plying import ply_frames, roll
 from core.generate.random import STREAM_PERTURB, check_seed, stream_key
-from core.model import Sample, YarnParams
+from core.model import Sample, YarnParams, sample_steps
 
 __all__ = ["YarnPlan", "plan_yarn", "generate", "fiber_kinds", "DEFAULT_MAX_VERTICES", "DEFAULT_CHUNK"]
 
@@ -253,7 +254,8 @@ class YarnPlan:
 
 
 def vertex_bound(params: YarnParams, sample: Sample, hair_vertices: int = HAIR_VERTICES) -> int:
-    """Most vertices a straight yarn of ``params`` on ``sample`` can have, known before planning.
+    """Most vertices a straight yarn of ``params`` on ``sample`` can have, known before planning
+    (:func:`vertex_bounds` of its length).
 
     K (m n + hairs x 101): every regular fiber has n vertices, every hair at most
     101 (it is clipped at the sample's ends); loops bend regular fibers and add none.
@@ -275,8 +277,36 @@ def vertex_bound(params: YarnParams, sample: Sample, hair_vertices: int = HAIR_V
     int
         The count.
     """
-    hairs = flyaway_count(params.hair_density, sample.length)
-    return params.plies * (params.fibers_per_ply * sample.steps + hairs * hair_vertices)
+    return int(vertex_bounds(params, sample.length, sample.spacing, hair_vertices))
+
+
+def vertex_bounds(params: YarnParams, length, spacing: float,
+                  hair_vertices: int = HAIR_VERTICES) -> np.ndarray:
+    """:func:`vertex_bound` of straight yarns of ``params`` of each length at ``spacing``:
+    ``K (m n + hairs x hair_vertices)``, n of :func:`core.model.sample_steps` and hairs of
+    :func:`core.generate.flyaways.flyaway_counts`.
+
+    The lengths are not checked: each is a valid :class:`~core.model.Sample`'s with ``spacing``.
+
+    Parameters
+    ----------
+    params : YarnParams
+        The yarn.
+    length : float or ndarray
+        The samples' lengths.
+    spacing : float
+        Their vertex spacing.
+    hair_vertices : int
+        The vertices counted per hair.
+
+    Returns
+    -------
+    ndarray of int64
+        The count of each length (0-d for a number); at most about 10^15 each, so their sum is
+        taken in Python integers.
+    """
+    hairs = flyaway_counts(params.hair_density, length)
+    return params.plies * (params.fibers_per_ply * sample_steps(length, spacing) + hairs * hair_vertices)
 
 
 def _check_request(params: YarnParams, sample: Sample, max_vertices: int, hair_vertices: int) -> None:

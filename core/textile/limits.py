@@ -13,8 +13,8 @@ import numpy as np
 
 from core.curves import Curves
 from core.errors import LimitExceeded
-from core.generate import vertex_bound
-from core.model import MAX_SAMPLE_LENGTH, Sample, YarnParams
+from core.generate import vertex_bounds
+from core.model import MAX_SAMPLE_LENGTH, YarnParams
 from core.textile.curves import length_lower_bounds
 from core.textile.populate import Textile
 
@@ -62,7 +62,7 @@ def check_limits(vertices: int, fmt: str, *, max_vertices: int, max_bytes: int,
 def textile_bound(textiles: list[Textile]) -> int:
     """The fiber vertices of the run textiles counted from below, before planning.
 
-    Every regular fiber's and 2 a hair (:func:`core.generate.vertex_bound` with
+    Every regular fiber's and 2 a hair (:meth:`core.textile.populate.Textile.vertex_bounds` with
     ``hair_vertices=2``; a textile's hairs are sampled by the spacing, so their count is
     known only once drawn).
 
@@ -76,7 +76,7 @@ def textile_bound(textiles: list[Textile]) -> int:
     int
         The bound.
     """
-    return sum(vertex_bound(t.params, t.sample(c), hair_vertices=2) for t in textiles for c in range(len(t)))
+    return sum(sum(t.vertex_bounds(hair_vertices=2).tolist()) for t in textiles)
 
 
 def upload_estimate(control: Curves, curve_type: str, runs: list[tuple[int, int]], spacing: float,
@@ -108,8 +108,10 @@ def upload_estimate(control: Curves, curve_type: str, runs: list[tuple[int, int]
     """
     # a curve longer than a sample fails its job at planning: clipped, it is still counted from below
     lengths = np.clip(length_lower_bounds(control, curve_type), np.finfo(float).tiny, MAX_SAMPLE_LENGTH)
-    total = 0
+    # the curves of each distinct yarn (the same object for every run of a yarn id) counted at once
+    yarn = np.full(len(lengths), -1, np.int64)
+    distinct: dict[int, tuple[int, YarnParams]] = {}
     for (start, stop), p in zip(runs, params):
-        total += sum(vertex_bound(p, Sample(length=float(lengths[c]), spacing=spacing), hair_vertices=2)
-                     for c in range(start, stop))
-    return total
+        yarn[start:stop] = distinct.setdefault(id(p), (len(distinct), p))[0]
+    return sum(sum(vertex_bounds(p, lengths[yarn == i], spacing, hair_vertices=2).tolist())
+               for i, p in distinct.values())

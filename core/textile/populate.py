@@ -61,7 +61,7 @@ from pydantic import ValidationError
 
 from core.curves import REGULAR, Curves, CurveStream
 from core.errors import FormatError, ParameterError
-from core.generate import YarnPlan, plan_yarn, vertex_bound
+from core.generate import YarnPlan, plan_yarn, vertex_bounds
 from core.generate.fibers import z_at
 from core.generate.random import MAX_SEED, check_seed, stream_key
 from core.generate.stream import DEFAULT_CHUNK, DEFAULT_MAX_VERTICES, IN_MEMORY_MAX_VERTICES, fiber_kinds
@@ -334,6 +334,37 @@ class Textile:
             When the curve is too long for one sample.
         """
         return _sample(float(self.centre.lengths[c]), self.spacing, c)
+
+    def vertex_bounds(self, hair_vertices: int = 2) -> np.ndarray:
+        """Per curve, :func:`core.generate.vertex_bound` of its yarn (of :meth:`sample`), every
+        curve's sample checked.
+
+        Parameters
+        ----------
+        hair_vertices : int
+            The vertices counted per hair (2: the bound from below of a textile's yarns).
+
+        Returns
+        -------
+        ndarray of int64
+            The counts.
+
+        Raises
+        ------
+        ParameterError
+            As :meth:`sample`, for the first curve whose sample it refuses.
+        """
+        lengths = self.centre.lengths
+        if len(lengths):
+            # a sample's length is refused outside an interval: if the shortest and the longest
+            # curves' samples are valid, every curve's is
+            try:
+                self.sample(int(np.argmin(lengths)))
+                self.sample(int(np.argmax(lengths)))
+            except ParameterError:
+                for c in range(len(self)):
+                    self.sample(c)
+        return vertex_bounds(self.params, lengths, self.spacing, hair_vertices)
 
     def yarn_plan(self, c: int, stop: Callable[[], None] | None = None) -> YarnPlan:
         """The straight yarn (Algorithm 1) that is bent onto curve ``c``.
@@ -708,8 +739,7 @@ def plan_textile(curves: Curves | CentreCurves, params: YarnParams, *, spacing: 
     textile = make_textile(curves, params, spacing=spacing, seed=seed, closed=closed, scale=scale,
                            perturb=perturb, frame_spacing=frame_spacing)
     centre, n = textile.centre, len(textile)
-    samples = [textile.sample(c) for c in range(n)]
-    least = sum(vertex_bound(params, s, hair_vertices=2) for s in samples)
+    least = sum(textile.vertex_bounds(hair_vertices=2).tolist())
     if least > max_vertices:
         _too_many(n, centre.total_length, spacing, f"at least {least:.3g}", max_vertices)
     counts, ply, kind, fiber_kind, totals = zip(*_all_tables(textile, jobs, stop))
