@@ -56,8 +56,8 @@ from sqlalchemy.orm import Session
 from core.curves import Curves
 from core.errors import YarnfitError
 from core.export import BLOCK_POINTS, Geometry, GeometryFile, RowFiles
-from core.textile import Unit, load_centre_curves, make_textile, plan_textile, split_plan, unit_chunks
-from core.textile.populate import Textile, yarn_radius
+from core.textile import Unit, load_centre_curves, make_textile, split_plan, unit_chunks
+from core.textile.populate import Textile, plan_made_textile, yarn_radius
 from core.textile.yarns import runs_centre
 from store.blobs import BlobStore
 from store.db import get_engine
@@ -144,8 +144,8 @@ def plan_job(textiles: list[Textile], unit_vertices: int, max_vertices: int, job
     """Plan the fibers of every run (:func:`run_textiles`, in ``jobs`` processes) and cut them into
     units of about ``unit_vertices`` vertices, plus the trailer unit; ``run_yarns`` names each
     run's yarn (default: one yarn called ``yarn``); ``stop()``, called before each run and inside
-    it (:func:`core.textile.plan_textile`: before each curve, and about every half second while
-    several processes plan), may raise to end the planning (the job was cancelled).
+    it (:func:`core.textile.populate.plan_made_textile`: before each curve, and about every half
+    second while several processes plan), may raise to end the planning (the job was cancelled).
 
     Raises :class:`core.errors.ParameterError` for settings the generator refuses.
     """
@@ -156,9 +156,7 @@ def plan_job(textiles: list[Textile], unit_vertices: int, max_vertices: int, job
     for r, textile in enumerate(textiles):
         if stop is not None:
             stop()
-        plan = plan_textile(textile.centre, textile.params, spacing=textile.spacing, seed=textile.seed,
-                            scale=textile.scale, perturb=textile.perturb, max_vertices=max_vertices,
-                            jobs=jobs, stop=stop)
+        plan = plan_made_textile(textile, max_vertices=max_vertices, jobs=jobs, stop=stop)
         for u in split_plan(plan, unit_vertices):
             pieces.append(PlannedUnit(r, u.to_json(), offset + u.start, offset + u.stop))
         parts.append((plan.counts, plan.ply, plan.fiber_kind, plan.yarn + first_curve,

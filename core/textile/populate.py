@@ -45,6 +45,7 @@ about the spacing however its curve bends.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -76,8 +77,8 @@ from core.textile.curves import (
 )
 from core.textile.frames import rotation_minimising_frames
 
-__all__ = ["Textile", "TextilePlan", "Carrier", "make_textile", "plan_textile", "check_chunk",
-           "populate_stream", "populate", "yarn_seed", "yarn_radius", "curve_keys", "carrier",
+__all__ = ["Textile", "TextilePlan", "Carrier", "make_textile", "plan_textile", "plan_made_textile",
+           "check_chunk", "populate_stream", "populate", "yarn_seed", "yarn_radius", "curve_keys", "carrier",
            "DEFAULT_SPACING", "STREAM_TEXTILE"]
 
 DEFAULT_SPACING = 0.01  # cm, as the authors' generator
@@ -274,6 +275,12 @@ def _bend(pts, seg_curve, seg_lo, seg_hi, curve_kind, half, length, step, closed
             k += 1
 
 
+@functools.lru_cache(maxsize=256)
+def _params_json(params: YarnParams) -> str:
+    """``json.dumps`` of a yarn's parameters (:attr:`Textile.key`'s; the same for equal ones)."""
+    return json.dumps(params.model_dump(mode="json"))
+
+
 @dataclass(frozen=True, eq=False)
 class Textile:
     """Yarn centre curves with everything that decides their fibers (checked; nothing generated yet).
@@ -310,8 +317,9 @@ class Textile:
             for arr in (self.centre.lengths, self.centre.closed, self.scale, self.centre.curves.counts,
                         self.keys):
                 h.update(np.ascontiguousarray(arr).tobytes())
-            h.update(json.dumps([self.params.model_dump(mode="json"), self.spacing, self.frame_spacing,
-                                 self.seed, self.perturb, GENERATOR_VERSION]).encode())
+            # json.dumps([params, spacing, ...]): the params' text made once per distinct params
+            rest = json.dumps([self.spacing, self.frame_spacing, self.seed, self.perturb, GENERATOR_VERSION])
+            h.update(f"[{_params_json(self.params)}, {rest[1:]}".encode())
             self._last["key"] = h.hexdigest()[:32]
         return self._last["key"]
 
@@ -738,7 +746,32 @@ def plan_textile(curves: Curves | CentreCurves, params: YarnParams, *, spacing: 
     """
     textile = make_textile(curves, params, spacing=spacing, seed=seed, closed=closed, scale=scale,
                            perturb=perturb, frame_spacing=frame_spacing)
-    centre, n = textile.centre, len(textile)
+    return plan_made_textile(textile, max_vertices=max_vertices, jobs=jobs, stop=stop)
+
+
+def plan_made_textile(textile: Textile, *, max_vertices: int = DEFAULT_MAX_VERTICES, jobs: int = 1,
+                      stop: Callable[[], None] | None = None) -> TextilePlan:
+    """:func:`plan_textile` of a textile already checked (:func:`make_textile`): counts first,
+    points later.
+
+    Parameters
+    ----------
+    textile : Textile
+        The curves and settings.
+    max_vertices, jobs, stop
+        As for :func:`plan_textile`.
+
+    Returns
+    -------
+    TextilePlan
+        Every fiber's vertex count; points on demand.
+
+    Raises
+    ------
+    ParameterError
+        A curve too long for one sample, or too many vertices.
+    """
+    centre, n, spacing = textile.centre, len(textile), textile.spacing
     least = sum(textile.vertex_bounds(hair_vertices=2).tolist())
     if least > max_vertices:
         _too_many(n, centre.total_length, spacing, f"at least {least:.3g}", max_vertices)

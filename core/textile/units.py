@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -80,7 +80,7 @@ class Unit:
         dict
             The unit's fields.
         """
-        return {"version": UNIT_VERSION, **asdict(self)}
+        return {"version": UNIT_VERSION, **vars(self)}   # the fields are ints and a str: nothing to copy
 
     @classmethod
     def from_json(cls, data: dict) -> Unit:

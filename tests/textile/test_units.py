@@ -89,3 +89,9 @@ def test_the_fingerprint_is_stable_and_names_the_settings(setup):
     for change in ({"seed": 12}, {"spacing": 0.26}, {"scale": 1.0}, {"perturb": True}):
         assert make_textile(curves, params, **{**SETTINGS, **change}).key != same.key
     assert make_textile(curves, params.replace(fiber_pitch=0.5), **SETTINGS).key != same.key
+
+
+def test_the_fingerprint_is_the_one_units_were_planned_with(setup):
+    # units already queued carry their textile's key: a textile made again must keep it
+    params, curves, plan, _ = setup
+    assert plan.textile.key == "8aa47c5f9a15e95d55aed3b42238f488"
