@@ -57,7 +57,7 @@ from core.curves import Curves
 from core.errors import YarnfitError
 from core.export import BLOCK_POINTS, Geometry, GeometryFile, RowFiles
 from core.textile import Unit, load_centre_curves, make_textile, split_plan, unit_chunks
-from core.textile.populate import Textile, plan_made_textile, yarn_radius
+from core.textile.populate import Textile, plan_made_textiles, yarn_radius
 from core.textile.yarns import runs_centre
 from store.blobs import BlobStore
 from store.db import get_engine
@@ -141,11 +141,12 @@ class JobPlan:
 
 def plan_job(textiles: list[Textile], unit_vertices: int, max_vertices: int, jobs: int = 1,
              run_yarns: list[str] | None = None, stop=None) -> JobPlan:
-    """Plan the fibers of every run (:func:`run_textiles`, in ``jobs`` processes) and cut them into
-    units of about ``unit_vertices`` vertices, plus the trailer unit; ``run_yarns`` names each
-    run's yarn (default: one yarn called ``yarn``); ``stop()``, called before each run and inside
-    it (:func:`core.textile.populate.plan_made_textile`: before each curve, and about every half
-    second while several processes plan), may raise to end the planning (the job was cancelled).
+    """Plan the fibers of every run (:func:`run_textiles`; the yarns of all their curves shared by
+    ``jobs`` processes, :func:`core.textile.populate.plan_made_textiles`) and cut them into units of
+    about ``unit_vertices`` vertices, plus the trailer unit; ``run_yarns`` names each run's yarn
+    (default: one yarn called ``yarn``); ``stop()``, called before each curve and its plies (or
+    about every half second while several processes plan), may raise to end the planning (the job
+    was cancelled).
 
     Raises :class:`core.errors.ParameterError` for settings the generator refuses.
     """
@@ -153,10 +154,8 @@ def plan_job(textiles: list[Textile], unit_vertices: int, max_vertices: int, job
     yarn_ids = list(dict.fromkeys(run_yarns))
     pieces, parts = [], []
     offset = first_curve = 0
-    for r, textile in enumerate(textiles):
-        if stop is not None:
-            stop()
-        plan = plan_made_textile(textile, max_vertices=max_vertices, jobs=jobs, stop=stop)
+    plans = plan_made_textiles(textiles, max_vertices=max_vertices, jobs=jobs, stop=stop)
+    for r, (textile, plan) in enumerate(zip(textiles, plans)):
         for u in split_plan(plan, unit_vertices):
             pieces.append(PlannedUnit(r, u.to_json(), offset + u.start, offset + u.stop))
         parts.append((plan.counts, plan.ply, plan.fiber_kind, plan.yarn + first_curve,

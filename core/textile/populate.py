@@ -78,8 +78,8 @@ from core.textile.curves import (
 from core.textile.frames import rotation_minimising_frames
 
 __all__ = ["Textile", "TextilePlan", "Carrier", "make_textile", "plan_textile", "plan_made_textile",
-           "check_chunk", "populate_stream", "populate", "yarn_seed", "yarn_radius", "curve_keys", "carrier",
-           "DEFAULT_SPACING", "STREAM_TEXTILE"]
+           "plan_made_textiles", "check_chunk", "populate_stream", "populate", "yarn_seed", "yarn_radius",
+           "curve_keys", "carrier", "DEFAULT_SPACING", "STREAM_TEXTILE"]
 
 DEFAULT_SPACING = 0.01  # cm, as the authors' generator
 STREAM_TEXTILE = 16  # stream id of the per-curve seeds (apart from core.generate.random's 1..4)
@@ -630,11 +630,11 @@ def _too_many(n: int, length: float, spacing: float, how: str, max_vertices: int
         f"vertices, more than the limit of {max_vertices:.3g}; coarsen the spacing or populate fewer curves")
 
 
-def _yarn_tables(textile: Textile, curves, stop: Callable[[], None] | None = None) -> list[tuple]:
-    """Per curve: the fiber counts, ply, kind, fiber kind and vertex total of its yarn (Algorithm 1);
-    ``stop()`` called before each curve and as each one's loops and hairs are planned."""
+def _yarn_tables(items: list[tuple[Textile, int]], stop: Callable[[], None] | None = None) -> list[tuple]:
+    """Per ``(textile, curve)``: the fiber counts, ply, kind, fiber kind and vertex total of its yarn
+    (Algorithm 1); ``stop()`` called before each curve and as each one's loops and hairs are planned."""
     out = []
-    for c in curves:
+    for textile, c in items:
         if stop is not None:
             stop()
         plan = textile.yarn_plan(c, stop)
@@ -642,16 +642,17 @@ def _yarn_tables(textile: Textile, curves, stop: Callable[[], None] | None = Non
     return out
 
 
-def _all_tables(textile: Textile, jobs: int, stop: Callable[[], None] | None = None) -> list[tuple]:
-    """:func:`_yarn_tables` of every curve, curve ``c`` in the ``c % jobs``-th of ``jobs``
-    processes forked from this one (they inherit the textile; their tables come back pickled
+def _all_tables(items: list[tuple[Textile, int]], jobs: int,
+                stop: Callable[[], None] | None = None) -> list[tuple]:
+    """:func:`_yarn_tables` of every ``(textile, curve)``, item ``i`` in the ``i % jobs``-th of ``jobs``
+    processes forked from this one (they inherit the textiles; their tables come back pickled
     through a pipe). Plain ``fork``: this may run in a daemonic pool process, which
     :mod:`multiprocessing` refuses to give children. ``stop()`` is called before each curve, or
     with several processes before they start and every :data:`STOP_POLL_S` while they plan; what
     it raises ends the planning, the processes killed."""
-    n = len(textile)
+    n = len(items)
     if jobs < 2 or n < 2:
-        return _yarn_tables(textile, range(n), stop)
+        return _yarn_tables(items, stop)
     if stop is not None:
         stop()
     jobs = min(jobs, n)
@@ -663,7 +664,7 @@ def _all_tables(textile: Textile, jobs: int, stop: Callable[[], None] | None = N
             os.close(read)
             try:
                 try:
-                    answer = (True, _yarn_tables(textile, range(j, n, jobs)))
+                    answer = (True, _yarn_tables(items[j::jobs]))
                 except BaseException as exc:
                     answer = (False, exc)
                 with os.fdopen(write, "wb") as out:
@@ -771,14 +772,59 @@ def plan_made_textile(textile: Textile, *, max_vertices: int = DEFAULT_MAX_VERTI
     ParameterError
         A curve too long for one sample, or too many vertices.
     """
-    centre, n, spacing = textile.centre, len(textile), textile.spacing
-    least = sum(textile.vertex_bounds(hair_vertices=2).tolist())
-    if least > max_vertices:
-        _too_many(n, centre.total_length, spacing, f"at least {least:.3g}", max_vertices)
-    counts, ply, kind, fiber_kind, totals = zip(*_all_tables(textile, jobs, stop))
+    return plan_made_textiles([textile], max_vertices=max_vertices, jobs=jobs, stop=stop)[0]
+
+
+def plan_made_textiles(textiles: list[Textile], *, max_vertices: int = DEFAULT_MAX_VERTICES, jobs: int = 1,
+                       stop: Callable[[], None] | None = None) -> list[TextilePlan]:
+    """:func:`plan_made_textile` of each textile (the runs of a textile's yarns, say), the yarns of
+    all their curves planned together: ``jobs`` processes share them however few curves each
+    textile has.
+
+    Each plan is the one :func:`plan_made_textile` makes of its textile alone; every textile's
+    bound from below is checked before any yarn is planned.
+
+    Parameters
+    ----------
+    textiles : list of Textile
+        The curves and settings of each.
+    max_vertices : int
+        Refuse a textile (each one) of more vertices than this.
+    jobs, stop
+        As for :func:`plan_textile`.
+
+    Returns
+    -------
+    list of TextilePlan
+        The plan of each textile, in order.
+
+    Raises
+    ------
+    ParameterError
+        A curve too long for one sample, or a textile of too many vertices.
+    """
+    for textile in textiles:
+        least = sum(textile.vertex_bounds(hair_vertices=2).tolist())
+        if least > max_vertices:
+            _too_many(len(textile), textile.centre.total_length, textile.spacing, f"at least {least:.3g}",
+                      max_vertices)
+    tables = _all_tables([(t, c) for t in textiles for c in range(len(t))], jobs, stop)
+    plans, first = [], 0
+    for textile in textiles:
+        n = len(textile)
+        plans.append(_textile_plan(textile, tables[first:first + n], max_vertices))
+        first += n
+    return plans
+
+
+def _textile_plan(textile: Textile, tables: list[tuple], max_vertices: int) -> TextilePlan:
+    """The plan of ``textile`` from its curves' :func:`_yarn_tables`, refused over ``max_vertices``."""
+    n = len(textile)
+    counts, ply, kind, fiber_kind, totals = zip(*tables)
     yarn_totals = np.array(totals, np.int64)
     if yarn_totals.sum() > max_vertices:
-        _too_many(n, centre.total_length, spacing, f"{int(yarn_totals.sum()):.3g}", max_vertices)
+        _too_many(n, textile.centre.total_length, textile.spacing, f"{int(yarn_totals.sum()):.3g}",
+                  max_vertices)
     per_yarn = np.array([len(x) for x in counts], np.int64)
     return TextilePlan(
         textile, np.concatenate(counts), np.concatenate(ply), np.concatenate(kind),

@@ -13,9 +13,10 @@ from core.errors import FormatError, ParameterError
 from core.generate import generate
 from core.generate.flyaways import flyaway_count
 from core.model import Sample
+from core.presets import load_preset
 from core.textile import load_centre_curves, plan_textile, populate_stream, yarn_seed
 from core.textile.curves import centre_curves
-from core.textile.populate import curve_keys, populate
+from core.textile.populate import curve_keys, make_textile, plan_made_textiles, populate
 
 from .conftest import DATA
 
@@ -185,6 +186,37 @@ def test_planning_in_forked_processes_gives_the_same_plan(cotton1, glove_few, jo
     for name in ("counts", "ply", "kind", "fiber_kind", "yarn", "yarn_offsets", "fiber_offsets"):
         assert np.array_equal(getattr(one, name), getattr(many, name)), name
     assert len(np.unique(one.yarn)) == 3
+
+
+def _runs(n_curves=9):
+    """Short wavy curves split into runs of 1, 1, 1, 2 and 4 curves, the runs alternating two yarns
+    (what a textile whose curves alternate yarns is planned as)."""
+    pieces = [np.c_[np.linspace(0, 0.8 + 0.1 * c, 6), 0.02 * np.sin(np.arange(6) + c), np.full(6, 0.3 * c)]
+              for c in range(n_curves)]
+    edges = [0, 1, 2, 3, 5, n_curves]
+    return [(Curves.from_list(pieces[a:b]), r % 2) for r, (a, b) in enumerate(zip(edges[:-1], edges[1:]))]
+
+
+@pytest.mark.parametrize("jobs", [1, 2, 3])
+def test_runs_planned_together_are_each_runs_own_plan(cotton1, jobs):
+    yarns = [cotton1, load_preset("silk1")]
+    settings = {"spacing": 0.05, "seed": 4, "scale": 0.7}
+    runs = _runs()
+    plans = plan_made_textiles([make_textile(c, yarns[y], **settings) for c, y in runs], jobs=jobs)
+    assert len(plans) == len(runs)
+    for (curves, y), plan in zip(runs, plans):
+        alone = plan_textile(curves, yarns[y], **settings)
+        assert plan.textile.key == alone.textile.key
+        for name in ("counts", "ply", "kind", "fiber_kind", "yarn", "yarn_offsets", "fiber_offsets"):
+            assert np.array_equal(getattr(plan, name), getattr(alone, name)), name
+
+
+def test_runs_planned_together_are_refused_each_over_the_limit(cotton1):
+    textiles = [make_textile(c, cotton1, spacing=0.05) for c, _ in _runs()]
+    each = [plan_textile(t.centre, cotton1, spacing=0.05).n_points for t in textiles]
+    assert len(plan_made_textiles(textiles, max_vertices=max(each))) == len(textiles)
+    with pytest.raises(ParameterError, match="populating 4 curves"):
+        plan_made_textiles(textiles, max_vertices=max(each) - 1)
 
 
 class _Stopped(Exception):
