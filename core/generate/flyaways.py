@@ -198,12 +198,14 @@ def _acceptance(mean: float, std: float, threshold: float) -> float:
     return 0.5 * math.erfc((threshold - mean) / (std * math.sqrt(2.0)))
 
 
-def _draw_until(rng: np.random.Generator, mean: float, std: float, accept, size: int, what: str):
+def _draw_until(rng: np.random.Generator, mean: float, std: float, accept, size: int,
+                what: Callable[[], str]):
     """Normal draws ``mean + std N`` redrawn where ``accept`` fails.
 
     Rejected entries are redrawn in vectorised rounds of up to 4096 tries
     each (the first accepted try is kept), so an acceptance rate of 1e-6 still
-    succeeds; an impossible request raises :class:`ParameterError`.
+    succeeds; an impossible request raises :class:`ParameterError`, its message ``what()``
+    (made only then).
     """
     out = mean + std * rng.standard_normal(size)
     bad = ~accept(out, np.arange(size))
@@ -217,7 +219,7 @@ def _draw_until(rng: np.random.Generator, mean: float, std: float, accept, size:
         first = ok.argmax(axis=1)
         out[idx] = cand[np.arange(len(idx)), first]
         bad[idx] = ~ok.any(axis=1)
-    raise ParameterError(what)
+    raise ParameterError(what())
 
 
 def plan_loops(params, sample, fibers, seed: int, stop: Callable[[], None] | None = None) -> LoopPlan:
@@ -272,11 +274,14 @@ def plan_loops(params, sample, fibers, seed: int, stop: Callable[[], None] | Non
                                           params.migration_max, dpsi)
         r_k = b * r_rel
         need = LOOP_MIN_GAIN * r_k
-        what = (f"loop_max_radius (mean {lm.mean}, std {lm.std}) almost never exceeds "
-                f"{LOOP_MIN_GAIN} x the radius of the fibers it must pull out (up to "
-                f"{need.max() if k else 0.0:.4g} cm)")
-        if k and _acceptance(lm.mean, lm.std, need.max()) < MIN_ACCEPTANCE:
-            raise ParameterError(what)
+        top = float(need.max()) if k else 0.0
+
+        def what(top=top) -> str:
+            return (f"loop_max_radius (mean {lm.mean}, std {lm.std}) almost never exceeds "
+                    f"{LOOP_MIN_GAIN} x the radius of the fibers it must pull out (up to {top:.4g} cm)")
+
+        if k and _acceptance(lm.mean, lm.std, top) < MIN_ACCEPTANCE:
+            raise ParameterError(what())
         r1 = _draw_until(rng, lm.mean, lm.std, lambda v, i, need=need: v > need[i], k, what)
         per_fiber.append(f + ply * m)
         k0s.append(k0)

@@ -12,6 +12,7 @@ about z by ``2 pi z / alpha_ply`` (signed pitch).
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -20,8 +21,10 @@ from numba import njit
 __all__ = ["ply_frames", "roll"]
 
 
+@functools.lru_cache(maxsize=256)
 def ply_frames(params) -> np.ndarray:
-    """Per ply, the frame that rolls it into the yarn (see the module notes).
+    """Per ply, the frame that rolls it into the yarn (see the module notes); made once per distinct
+    ``params`` (every yarn plan of them shares the array, which nothing writes).
 
     Parameters
     ----------
