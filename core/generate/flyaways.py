@@ -51,7 +51,7 @@ from core.generate.plying import roll
 from core.generate.random import STREAM_HAIR_PERTURB, stream_key
 
 __all__ = ["LoopPlan", "HairPlan", "plan_loops", "plan_hairs", "apply_loops", "hair_points", "hair_steps",
-           "flyaway_count", "HAIR_VERTICES", "LOOP_HALF_SPAN", "LOOP_MIN_GAIN"]
+           "flyaway_count", "flyaway_counts", "HAIR_VERTICES", "LOOP_HALF_SPAN", "LOOP_MIN_GAIN"]
 
 HAIR_VERTICES = 101
 LOOP_HALF_SPAN = 10
@@ -61,7 +61,8 @@ MIN_ACCEPTANCE = 1e-7  # a loop radius accepted less often than this is refused 
 
 
 def flyaway_count(density: float, length: float) -> int:
-    """round(rho L), rounding halves away from zero as the authors' generator does.
+    """round(rho L), rounding halves away from zero as the authors' generator does
+    (:func:`flyaway_counts` of one length).
 
     Parameters
     ----------
@@ -75,7 +76,25 @@ def flyaway_count(density: float, length: float) -> int:
     int
         Flyaways per ply.
     """
-    return int(math.floor(density * length + 0.5))
+    return int(flyaway_counts(density, length))
+
+
+def flyaway_counts(density: float, length) -> np.ndarray:
+    """round(rho L) of each length L, rounding halves away from zero: ``floor(rho L + 0.5)``.
+
+    Parameters
+    ----------
+    density : float
+        rho_loop or rho_hair, per unit length per ply.
+    length : float or ndarray
+        The samples' lengths.
+
+    Returns
+    -------
+    ndarray of int64
+        Flyaways per ply of each length (0-d for a number).
+    """
+    return np.floor(density * np.asarray(length, np.float64) + 0.5).astype(np.int64)
 
 
 # -- loops ------------------------------------------------------------------------------------
@@ -179,12 +198,14 @@ def _acceptance(mean: float, std: float, threshold: float) -> float:
     return 0.5 * math.erfc((threshold - mean) / (std * math.sqrt(2.0)))
 
 
-def _draw_until(rng: np.random.Generator, mean: float, std: float, accept, size: int, what: str):
+def _draw_until(rng: np.random.Generator, mean: float, std: float, accept, size: int,
+                what: Callable[[], str]):
     """Normal draws ``mean + std N`` redrawn where ``accept`` fails.
 
     Rejected entries are redrawn in vectorised rounds of up to 4096 tries
     each (the first accepted try is kept), so an acceptance rate of 1e-6 still
-    succeeds; an impossible request raises :class:`ParameterError`.
+    succeeds; an impossible request raises :class:`ParameterError`, its message ``what()``
+    (made only then).
     """
     out = mean + std * rng.standard_normal(size)
     bad = ~accept(out, np.arange(size))
@@ -198,7 +219,7 @@ def _draw_until(rng: np.random.Generator, mean: float, std: float, accept, size:
         first = ok.argmax(axis=1)
         out[idx] = cand[np.arange(len(idx)), first]
         bad[idx] = ~ok.any(axis=1)
-    raise ParameterError(what)
+    raise ParameterError(what())
 
 
 def plan_loops(params, sample, fibers, seed: int, stop: Callable[[], None] | None = None) -> LoopPlan:
@@ -253,11 +274,14 @@ def plan_loops(params, sample, fibers, seed: int, stop: Callable[[], None] | Non
                                           params.migration_max, dpsi)
         r_k = b * r_rel
         need = LOOP_MIN_GAIN * r_k
-        what = (f"loop_max_radius (mean {lm.mean}, std {lm.std}) almost never exceeds "
-                f"{LOOP_MIN_GAIN} x the radius of the fibers it must pull out (up to "
-                f"{need.max() if k else 0.0:.4g} cm)")
-        if k and _acceptance(lm.mean, lm.std, need.max()) < MIN_ACCEPTANCE:
-            raise ParameterError(what)
+        top = float(need.max()) if k else 0.0
+
+        def what(top=top) -> str:
+            return (f"loop_max_radius (mean {lm.mean}, std {lm.std}) almost never exceeds "
+                    f"{LOOP_MIN_GAIN} x the radius of the fibers it must pull out (up to {top:.4g} cm)")
+
+        if k and _acceptance(lm.mean, lm.std, top) < MIN_ACCEPTANCE:
+            raise ParameterError(what())
         r1 = _draw_until(rng, lm.mean, lm.std, lambda v, i, need=need: v > need[i], k, what)
         per_fiber.append(f + ply * m)
         k0s.append(k0)

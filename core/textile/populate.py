@@ -45,6 +45,7 @@ about the spacing however its curve bends.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -61,7 +62,7 @@ from pydantic import ValidationError
 
 from core.curves import REGULAR, Curves, CurveStream
 from core.errors import FormatError, ParameterError
-from core.generate import YarnPlan, plan_yarn, vertex_bound
+from core.generate import YarnPlan, plan_yarn, vertex_bounds
 from core.generate.fibers import z_at
 from core.generate.random import MAX_SEED, check_seed, stream_key
 from core.generate.stream import DEFAULT_CHUNK, DEFAULT_MAX_VERTICES, IN_MEMORY_MAX_VERTICES, fiber_kinds
@@ -76,9 +77,9 @@ from core.textile.curves import (
 )
 from core.textile.frames import rotation_minimising_frames
 
-__all__ = ["Textile", "TextilePlan", "Carrier", "make_textile", "plan_textile", "check_chunk",
-           "populate_stream", "populate", "yarn_seed", "yarn_radius", "curve_keys", "carrier",
-           "DEFAULT_SPACING", "STREAM_TEXTILE"]
+__all__ = ["Textile", "TextilePlan", "Carrier", "make_textile", "plan_textile", "plan_made_textile",
+           "plan_made_textiles", "check_chunk", "populate_stream", "populate", "yarn_seed", "yarn_radius",
+           "curve_keys", "carrier", "DEFAULT_SPACING", "STREAM_TEXTILE"]
 
 DEFAULT_SPACING = 0.01  # cm, as the authors' generator
 STREAM_TEXTILE = 16  # stream id of the per-curve seeds (apart from core.generate.random's 1..4)
@@ -274,6 +275,12 @@ def _bend(pts, seg_curve, seg_lo, seg_hi, curve_kind, half, length, step, closed
             k += 1
 
 
+@functools.lru_cache(maxsize=256)
+def _params_json(params: YarnParams) -> str:
+    """``json.dumps`` of a yarn's parameters (:attr:`Textile.key`'s; the same for equal ones)."""
+    return json.dumps(params.model_dump(mode="json"))
+
+
 @dataclass(frozen=True, eq=False)
 class Textile:
     """Yarn centre curves with everything that decides their fibers (checked; nothing generated yet).
@@ -310,8 +317,9 @@ class Textile:
             for arr in (self.centre.lengths, self.centre.closed, self.scale, self.centre.curves.counts,
                         self.keys):
                 h.update(np.ascontiguousarray(arr).tobytes())
-            h.update(json.dumps([self.params.model_dump(mode="json"), self.spacing, self.frame_spacing,
-                                 self.seed, self.perturb, GENERATOR_VERSION]).encode())
+            # json.dumps([params, spacing, ...]): the params' text made once per distinct params
+            rest = json.dumps([self.spacing, self.frame_spacing, self.seed, self.perturb, GENERATOR_VERSION])
+            h.update(f"[{_params_json(self.params)}, {rest[1:]}".encode())
             self._last["key"] = h.hexdigest()[:32]
         return self._last["key"]
 
@@ -334,6 +342,37 @@ class Textile:
             When the curve is too long for one sample.
         """
         return _sample(float(self.centre.lengths[c]), self.spacing, c)
+
+    def vertex_bounds(self, hair_vertices: int = 2) -> np.ndarray:
+        """Per curve, :func:`core.generate.vertex_bound` of its yarn (of :meth:`sample`), every
+        curve's sample checked.
+
+        Parameters
+        ----------
+        hair_vertices : int
+            The vertices counted per hair (2: the bound from below of a textile's yarns).
+
+        Returns
+        -------
+        ndarray of int64
+            The counts.
+
+        Raises
+        ------
+        ParameterError
+            As :meth:`sample`, for the first curve whose sample it refuses.
+        """
+        lengths = self.centre.lengths
+        if len(lengths):
+            # a sample's length is refused outside an interval: if the shortest and the longest
+            # curves' samples are valid, every curve's is
+            try:
+                self.sample(int(np.argmin(lengths)))
+                self.sample(int(np.argmax(lengths)))
+            except ParameterError:
+                for c in range(len(self)):
+                    self.sample(c)
+        return vertex_bounds(self.params, lengths, self.spacing, hair_vertices)
 
     def yarn_plan(self, c: int, stop: Callable[[], None] | None = None) -> YarnPlan:
         """The straight yarn (Algorithm 1) that is bent onto curve ``c``.
@@ -591,11 +630,11 @@ def _too_many(n: int, length: float, spacing: float, how: str, max_vertices: int
         f"vertices, more than the limit of {max_vertices:.3g}; coarsen the spacing or populate fewer curves")
 
 
-def _yarn_tables(textile: Textile, curves, stop: Callable[[], None] | None = None) -> list[tuple]:
-    """Per curve: the fiber counts, ply, kind, fiber kind and vertex total of its yarn (Algorithm 1);
-    ``stop()`` called before each curve and as each one's loops and hairs are planned."""
+def _yarn_tables(items: list[tuple[Textile, int]], stop: Callable[[], None] | None = None) -> list[tuple]:
+    """Per ``(textile, curve)``: the fiber counts, ply, kind, fiber kind and vertex total of its yarn
+    (Algorithm 1); ``stop()`` called before each curve and as each one's loops and hairs are planned."""
     out = []
-    for c in curves:
+    for textile, c in items:
         if stop is not None:
             stop()
         plan = textile.yarn_plan(c, stop)
@@ -603,16 +642,17 @@ def _yarn_tables(textile: Textile, curves, stop: Callable[[], None] | None = Non
     return out
 
 
-def _all_tables(textile: Textile, jobs: int, stop: Callable[[], None] | None = None) -> list[tuple]:
-    """:func:`_yarn_tables` of every curve, curve ``c`` in the ``c % jobs``-th of ``jobs``
-    processes forked from this one (they inherit the textile; their tables come back pickled
+def _all_tables(items: list[tuple[Textile, int]], jobs: int,
+                stop: Callable[[], None] | None = None) -> list[tuple]:
+    """:func:`_yarn_tables` of every ``(textile, curve)``, item ``i`` in the ``i % jobs``-th of ``jobs``
+    processes forked from this one (they inherit the textiles; their tables come back pickled
     through a pipe). Plain ``fork``: this may run in a daemonic pool process, which
     :mod:`multiprocessing` refuses to give children. ``stop()`` is called before each curve, or
     with several processes before they start and every :data:`STOP_POLL_S` while they plan; what
     it raises ends the planning, the processes killed."""
-    n = len(textile)
+    n = len(items)
     if jobs < 2 or n < 2:
-        return _yarn_tables(textile, range(n), stop)
+        return _yarn_tables(items, stop)
     if stop is not None:
         stop()
     jobs = min(jobs, n)
@@ -624,7 +664,7 @@ def _all_tables(textile: Textile, jobs: int, stop: Callable[[], None] | None = N
             os.close(read)
             try:
                 try:
-                    answer = (True, _yarn_tables(textile, range(j, n, jobs)))
+                    answer = (True, _yarn_tables(items[j::jobs]))
                 except BaseException as exc:
                     answer = (False, exc)
                 with os.fdopen(write, "wb") as out:
@@ -707,15 +747,84 @@ def plan_textile(curves: Curves | CentreCurves, params: YarnParams, *, spacing: 
     """
     textile = make_textile(curves, params, spacing=spacing, seed=seed, closed=closed, scale=scale,
                            perturb=perturb, frame_spacing=frame_spacing)
-    centre, n = textile.centre, len(textile)
-    samples = [textile.sample(c) for c in range(n)]
-    least = sum(vertex_bound(params, s, hair_vertices=2) for s in samples)
-    if least > max_vertices:
-        _too_many(n, centre.total_length, spacing, f"at least {least:.3g}", max_vertices)
-    counts, ply, kind, fiber_kind, totals = zip(*_all_tables(textile, jobs, stop))
+    return plan_made_textile(textile, max_vertices=max_vertices, jobs=jobs, stop=stop)
+
+
+def plan_made_textile(textile: Textile, *, max_vertices: int = DEFAULT_MAX_VERTICES, jobs: int = 1,
+                      stop: Callable[[], None] | None = None) -> TextilePlan:
+    """:func:`plan_textile` of a textile already checked (:func:`make_textile`): counts first,
+    points later.
+
+    Parameters
+    ----------
+    textile : Textile
+        The curves and settings.
+    max_vertices, jobs, stop
+        As for :func:`plan_textile`.
+
+    Returns
+    -------
+    TextilePlan
+        Every fiber's vertex count; points on demand.
+
+    Raises
+    ------
+    ParameterError
+        A curve too long for one sample, or too many vertices.
+    """
+    return plan_made_textiles([textile], max_vertices=max_vertices, jobs=jobs, stop=stop)[0]
+
+
+def plan_made_textiles(textiles: list[Textile], *, max_vertices: int = DEFAULT_MAX_VERTICES, jobs: int = 1,
+                       stop: Callable[[], None] | None = None) -> list[TextilePlan]:
+    """:func:`plan_made_textile` of each textile (the runs of a textile's yarns, say), the yarns of
+    all their curves planned together: ``jobs`` processes share them however few curves each
+    textile has.
+
+    Each plan is the one :func:`plan_made_textile` makes of its textile alone; every textile's
+    bound from below is checked before any yarn is planned.
+
+    Parameters
+    ----------
+    textiles : list of Textile
+        The curves and settings of each.
+    max_vertices : int
+        Refuse a textile (each one) of more vertices than this.
+    jobs, stop
+        As for :func:`plan_textile`.
+
+    Returns
+    -------
+    list of TextilePlan
+        The plan of each textile, in order.
+
+    Raises
+    ------
+    ParameterError
+        A curve too long for one sample, or a textile of too many vertices.
+    """
+    for textile in textiles:
+        least = sum(textile.vertex_bounds(hair_vertices=2).tolist())
+        if least > max_vertices:
+            _too_many(len(textile), textile.centre.total_length, textile.spacing, f"at least {least:.3g}",
+                      max_vertices)
+    tables = _all_tables([(t, c) for t in textiles for c in range(len(t))], jobs, stop)
+    plans, first = [], 0
+    for textile in textiles:
+        n = len(textile)
+        plans.append(_textile_plan(textile, tables[first:first + n], max_vertices))
+        first += n
+    return plans
+
+
+def _textile_plan(textile: Textile, tables: list[tuple], max_vertices: int) -> TextilePlan:
+    """The plan of ``textile`` from its curves' :func:`_yarn_tables`, refused over ``max_vertices``."""
+    n = len(textile)
+    counts, ply, kind, fiber_kind, totals = zip(*tables)
     yarn_totals = np.array(totals, np.int64)
     if yarn_totals.sum() > max_vertices:
-        _too_many(n, centre.total_length, spacing, f"{int(yarn_totals.sum()):.3g}", max_vertices)
+        _too_many(n, textile.centre.total_length, textile.spacing, f"{int(yarn_totals.sum()):.3g}",
+                  max_vertices)
     per_yarn = np.array([len(x) for x in counts], np.int64)
     return TextilePlan(
         textile, np.concatenate(counts), np.concatenate(ply), np.concatenate(kind),
