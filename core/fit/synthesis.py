@@ -210,13 +210,47 @@ def _damaged(curves: Curves, damage: ScanDamage, seed: int) -> Curves:
                    spacing=damage.spacing if damage.spacing > 0 else None, dust=0.0, drop=0.0)
 
 
-def _split(curves: Curves, params: YarnParams, boundary: float, length: float, c_min: float, c_max: float,
-           gap: float, alien: np.ndarray | None = None) -> tuple[Measured, np.ndarray, float]:
-    """Regenerated, damaged ``curves`` measured as the scan was, split at the scan's ``boundary``.
+@dataclass(frozen=True)
+class _Split:
+    """Regenerated, damaged curves classified as the scan's were (:func:`_split`)."""
 
-    Returns the measurement, the alien thresholds used (Eq. 6's own, unless ``alien`` is given) and
-    the regular fibers followed across their gaps (:func:`core.fit.coverage.lost_share`), per ply.
-    """
+    untied: Curves
+    radius: np.ndarray
+    classes: Classes
+    ply: np.ndarray
+    whole: np.ndarray
+    params: YarnParams
+    length: float
+
+    @property
+    def z_range(self) -> tuple[float, float]:
+        """The regenerated sample's (z_start, z_end)."""
+        return -0.5 * self.length, 0.5 * self.length
+
+    @property
+    def wavenumber(self) -> float:
+        """The fitted fiber twist q (Eq. 2)."""
+        return float(2.0 * np.pi / self.params.fiber_pitch)
+
+    def measured(self, gap: float) -> Measured:
+        """Measured as the scan was (:func:`measure`)."""
+        p = self.params
+        return measure(self.untied, self.radius, self.classes, self.ply, self.whole,
+                       (p.ellipse_x, p.ellipse_y), self.z_range, self.wavenumber, p.plies, gap=gap)
+
+    def followed(self) -> float:
+        """The regular fibers followed across their gaps (:func:`core.fit.coverage.lost_share`), per ply."""
+        p = self.params
+        regular = (self.classes.label == REGULAR) & ~self.whole
+        cover = lost_share(self.untied.select(regular), self.ply[regular], p.ellipse_x, p.ellipse_y,
+                           self.wavenumber, self.z_range, p.migration_min)
+        return cover.followed / p.plies
+
+
+def _split(curves: Curves, params: YarnParams, boundary: float, length: float, c_min: float, c_max: float,
+           alien: np.ndarray | None = None) -> _Split:
+    """Regenerated, damaged ``curves`` given to the plies and classified as the scan's were, split at
+    the scan's ``boundary``; the alien thresholds are Eq. 6's own unless ``alien`` is given."""
     helix = _helix(params)
     ex, ey = params.ellipse_x, params.ellipse_y
     ply = reassign_plies(curves, helix, ex, ey)
@@ -237,11 +271,7 @@ def _split(curves: Curves, params: YarnParams, boundary: float, length: float, c
         ply = again
         un, r, classes = classes_of(ply)
     whole = short_hairs(un, r) & (classes.label == REGULAR)
-    z_range, q = (-0.5 * length, 0.5 * length), float(2.0 * np.pi / params.fiber_pitch)
-    measured = measure(un, r, classes, ply, whole, (ex, ey), z_range, q, params.plies, gap=gap)
-    regular = (classes.label == REGULAR) & ~whole
-    followed = lost_share(un.select(regular), ply[regular], ex, ey, q, z_range, params.migration_min).followed
-    return measured, classes.alien_threshold, followed / params.plies
+    return _Split(un, r, classes, ply, whole, params, length)
 
 
 @dataclass(frozen=True)
@@ -300,13 +330,14 @@ def regenerate(params: YarnParams, damage: ScanDamage, length: float, boundary: 
     for j in range(_FOLLOW_REGENERATIONS):
         yarn = generate(params, Sample(length=length, spacing=0.01), seed=seed + j)
         if measured is None:
-            rest = _damaged(yarn.select(yarn.kind != HAIR), damage, seed)
-            measured = _split(rest, params, boundary, length, c_min, c_max, damage.gap_segments)
+            rest = _split(_damaged(yarn.select(yarn.kind != HAIR), damage, seed), params, boundary, length,
+                          c_min, c_max)
+            measured, alien = rest.measured(damage.gap_segments), rest.classes.alien_threshold
         pieces = _damaged(yarn, damage, seed + j)
         if lost > 0:
             pieces = pieces.select(np.random.default_rng([seed + j, 1]).random(len(pieces)) >= lost)
-        followed.append(_split(pieces, params, boundary, length, c_min, c_max, damage.gap_segments)[2])
-    return Regenerated(measured[0], measured[1], float(np.mean(followed)), params.fibers_per_ply)
+        followed.append(_split(pieces, params, boundary, length, c_min, c_max).followed())
+    return Regenerated(measured, alien, float(np.mean(followed)), params.fibers_per_ply)
 
 
 def synthesize(params: YarnParams, damage: ScanDamage, length: float, boundary: float, c_min: float,
@@ -355,8 +386,8 @@ def synthesize(params: YarnParams, damage: ScanDamage, length: float, boundary: 
         y = generate(params, sample, seed=seed + j)
         hairs = _damaged(y.select(y.kind == HAIR), damage, seed + 7919 * (j + 1))
         if len(hairs):
-            found.append(_split(hairs, params, boundary, length, c_min, c_max, damage.gap_segments,
-                                rest.alien)[0])
+            found.append(_split(hairs, params, boundary, length, c_min, c_max, rest.alien)
+                         .measured(damage.gap_segments))
     rest = rest.measured
     hairs = _sum(found, rest) if found else Measured(FlyawayFit(0, 0, [], [], [], [], 0.0), 0 * rest.length,
                                                         0 * rest.ends, boundary, rest.per)
