@@ -83,8 +83,9 @@ def _case(args: tuple[int, str]) -> dict | None:
 
 
 def _inside(entry: dict, replicates: int, name: str, sigma: float | None) -> bool:
-    lo, hi = interval(name, entry["estimate"], entry["bootstrap_sd"], entry["scale"], replicates, LEVEL,
-                      sigma)
+    # a negative estimate (a left-handed pitch) on the log scale gives its bounds high first
+    lo, hi = sorted(interval(name, entry["estimate"], entry["bootstrap_sd"], entry["scale"], replicates,
+                             LEVEL, sigma))
     return lo - 1e-12 <= entry["truth"] <= hi + 1e-12
 
 
@@ -94,7 +95,7 @@ def _needed_sigma(entry: dict, replicates: int) -> float:
 
     est, truth, sd = entry["estimate"], entry["truth"], entry["bootstrap_sd"]
     if entry["scale"] == "log":
-        if truth <= 0:
+        if est * truth <= 0:  # the handedness missed: no width covers it
             return np.inf
         err = abs(np.log(est / truth))
     else:
