@@ -19,7 +19,7 @@ a lower bound), so ``T`` is averaged over hairs whose outer end lies inside.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.stats import norm
@@ -32,6 +32,7 @@ from core.generate import plan_yarn
 from core.model import Normal, Sample, YarnParams, flyaway_bound_problem
 
 MIN_GAIN = 0.17  # the least loop gain a lifted migration hump is counted with (lifted_humps)
+MIN_OUTWARD_TIPS = 20  # the outward hairs' tips the tip radius is taken from, at least (flyaway_params)
 
 __all__ = ["FlyawayFit", "fit_flyaways", "flyaway_params", "hair_reach", "lifted_humps", "short_hairs"]
 
@@ -42,6 +43,8 @@ class FlyawayFit:
 
     ``hair_reach`` is the hair pieces' summed radial length beyond the ply edge,
     ``reach_from`` that edge (both cm): the length :func:`flyaway_params` turns into hairs.
+    ``tip_outward`` says of each tip whether it lies on the yarn's outer side of its ply
+    centre (a hair that points away from the yarn's axis).
     """
 
     hairs: int
@@ -53,6 +56,7 @@ class FlyawayFit:
     hair_extent: float
     hair_reach: float = 0.0
     reach_from: float = 0.0
+    tip_outward: list = field(default_factory=list)
 
 
 def _normal(v: list[float], fallback: float = 0.0) -> Normal:
@@ -297,7 +301,7 @@ def fit_flyaways(curves: Curves, r: np.ndarray, threshold: np.ndarray, ply: np.n
         each piece starting beyond the edge), which :func:`flyaway_params`
         turns into the hair density.
     """
-    tips, loops, slopes_z, slopes_phi = [], [], [], []
+    tips, outward, loops, slopes_z, slopes_phi = [], [], [], [], []
     hair_pieces, fragments = [], []
     z_lo, z_hi = z_range
     for c in range(len(curves)):
@@ -359,13 +363,14 @@ def fit_flyaways(curves: Curves, r: np.ndarray, threshold: np.ndarray, ply: np.n
         tip, censored, dz, dphi = _hair(hp, hr * balanced, z_lo, z_hi, margin)
         if not (censored or outer):
             tips.append(tip)
+            outward.append(bool(hp[-1, 1] <= 0.0))  # Y points from the ply centre to the yarn's axis
         if dz is not None and not cont:
             slopes_z.append(dz)
             slopes_phi.append(dphi)
     hairs = int(len(hair_pieces) - continued.sum())
     return FlyawayFit(hairs=hairs, loops=len(loops), hair_tips=tips, loop_peaks=loops,
                       slopes_z=slopes_z, slopes_theta=slopes_phi, hair_extent=hair_extent,
-                      hair_reach=reach * balanced, reach_from=boundary * balanced)
+                      hair_reach=reach * balanced, reach_from=boundary * balanced, tip_outward=outward)
 
 
 def short_hairs(curves: Curves, r: np.ndarray, rise: float = 0.5, root: float = 0.5) -> np.ndarray:
@@ -472,14 +477,20 @@ def flyaway_params(parts: list[FlyawayFit], total_length: float, plies: int, bal
     counts hairs by length, which breaking cannot change (Sec. 4.2's m =
     L_total / (L_ply K) counts fibers the same way): the hair pieces' radial
     length beyond the ply edge ``t`` (each gap's rise added back), divided
-    by what one hair of the fitted shape lays there, ``E[(T - t)+]`` for a
-    tip radius ``T`` drawn from the fitted ``R_hair_span``
-    (:func:`hair_reach`), over the total length times K. A hair broken into
-    five pieces lays the same length beyond ``t`` as a whole one; a piece of
-    a loop or a fiber that passes the threshold adds only what it lays beyond
-    ``t``, where a count adds a whole hair. Where no tip passes ``t`` the
-    pieces are counted. The hair spans are the measured slopes times the mean
-    tip radius (see the module notes).
+    by what one hair lays there, ``E[(T - t)+]`` for a tip radius ``T``
+    distributed as the measured tips (:func:`hair_reach`), over the total
+    length times K. A hair broken into five pieces lays the same length
+    beyond ``t`` as a whole one; a piece of a loop or a fiber that passes the
+    threshold adds only what it lays beyond ``t``, where a count adds a whole
+    hair. Where no tip passes ``t`` the pieces are counted.
+
+    ``R_hair_span`` is the tips of the hairs that point away from the yarn's
+    axis, where there are :data:`MIN_OUTWARD_TIPS` of them (all tips
+    otherwise): hairs leave their ply centre at a uniform angle (Eq. 11,
+    docs/model.md step 5), but one pointing inwards crosses the neighbouring
+    plies, where its outer part is given to another ply or lies under the
+    threshold, so that inward tips read short. The hair spans are the
+    measured slopes times that mean tip radius (see the module notes).
 
     Parameters
     ----------
@@ -503,12 +514,14 @@ def flyaway_params(parts: list[FlyawayFit], total_length: float, plies: int, bal
         A shape beyond the model's bounds (:func:`core.model.flyaway_bound_problem`).
     """
     tips = [t for p in parts for t in p.hair_tips]
+    outward = [t for p in parts for t, out in zip(p.hair_tips, p.tip_outward) if out]
+    shown = outward if len(outward) >= MIN_OUTWARD_TIPS else tips
     peaks = [v for p in parts for v in p.loop_peaks]
-    tip = float(np.mean(tips)) if tips else balanced
+    tip = float(np.mean(shown)) if shown else balanced
     per = total_length * plies
     shapes = {"loop_max_radius": _normal(peaks, balanced),
               "hair_min_radius": Normal(mean=0.0, std=0.0),
-              "hair_span_radius": _normal(tips, balanced),
+              "hair_span_radius": _normal(shown, balanced),
               "hair_span_z": _normal([v * tip for p in parts for v in p.slopes_z]),
               "hair_span_theta": _normal([v * tip for p in parts for v in p.slopes_theta])}
     for name, value in shapes.items():
@@ -517,7 +530,9 @@ def flyaway_params(parts: list[FlyawayFit], total_length: float, plies: int, bal
             raise FitError(f"the measured flyaways give a {name} the model cannot hold ({problem}): "
                            "these fibers are not a yarn's, or not in centimetres")
     reach = sum(p.hair_reach for p in parts)
-    tip_radius = shapes["hair_span_radius"]
+    # the reach is of every hair piece, the inward ones too: what one hair lays is taken from the
+    # tips of all of them alike
+    tip_radius = _normal(tips, balanced)
     each = [hair_reach(tip_radius, p.reach_from) for p in parts if p.reach_from > 0]
     each_hair = float(np.mean(each)) if each else 0.0
     hairs = reach / each_hair if tips and each_hair > 0.01 * tip_radius.mean else sum(p.hairs for p in parts)

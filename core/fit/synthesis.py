@@ -187,6 +187,7 @@ def pool(parts: list[Measured], lengths: np.ndarray) -> Measured:
                        slopes_z=[t for x in f for t in x.slopes_z],
                        slopes_theta=[t for x in f for t in x.slopes_theta],
                        hair_extent=sum(x.hair_extent for x in f), hair_reach=sum(x.hair_reach for x in f),
+                       tip_outward=[t for x in f for t in x.tip_outward],
                        reach_from=float(np.average([x.reach_from for x in f], weights=w)))
     return Measured(found, sum(wi * m.length for wi, m in zip(w, parts)),
                     sum(wi * m.ends for wi, m in zip(w, parts)),

@@ -47,19 +47,10 @@ CASES = [
 ]
 
 # (seed, mode, criterion) the fit misses on CASES, with the measured value and its cause
-KNOWN_GAPS = {
-    # hair tip 0.0527 vs 0.0629 (-16 %): at 0.011 cm vertex spacing a hair has about 10 vertices,
-    # and 14 % of them lose their tip to a break (the cut vertex, or an outer piece of under 3
-    # vertices dropped), which the data no longer shows; undamaged, the tip is 7.5 % short already
-    # (seeds 6 and 8 of the family bench, 3 cm at 0.010 cm spacing, miss it too, by 21 %)
-    (1, "fibers", "hair_tip"),
-    # hair tip 0.0493 vs 0.0591 (-17 %): since the flyaway curves that are a neighbouring ply's
-    # regular fibers go back to it (core.fit.classify.reclaim_plies) and hairs are counted by their
-    # reach (rho_hair 37.2 vs 32.0, +16 %, where the piece count gave +32 %), the tips left are
-    # shorter; loops lifted on 68 % of the fibers of a 0.5 cm sample at 0.15 cm pieces: the cause is
-    # not yet traced
-    (7, "fibers", "hair_tip"),
-}
+# none: the hair tips of seeds 1 and 7 fibers (-16 %, -17 %: inward hairs cross the neighbouring plies
+# of these five-ply yarns and read short) came within tolerance once the tip was taken from the hairs
+# that point outwards (-10 %, -13 %; core.fit.flyaways.flyaway_params)
+KNOWN_GAPS: set[tuple[int, str, str]] = set()
 
 
 @pytest.mark.parametrize(("seed", "mode"), CASES)

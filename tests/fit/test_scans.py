@@ -62,7 +62,8 @@ CASES = [
     ("swaps and voxels", random_params(2), 1.0, 2, replace(BASE, swap=0.08, voxel=6e-4, jitter=1e-4), False,
      set()),
     # a yarn 0.21 cm across (K 5, 104 fibers per ply) on 0.3 cm, pieces of 0.15 cm; its hair tip
-    # comes out 0.060 against 0.071 (-15 %), a gap whose cause is not yet measured
+    # comes out 0.060 against 0.071 (-15 %): of its 23 tips fewer than 20 point outwards, so the
+    # inward ones, which cross the neighbouring plies and read short, are taken too
     ("short", family_yarn(9).truth, 0.3, 9, replace(BASE, piece_length=0.15), False, {"hair_tip"}),
     ("short few", family_yarn(4).truth, 0.3, 4, replace(BASE, piece_length=0.15), False, set()),
 ]
