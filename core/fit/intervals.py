@@ -78,11 +78,11 @@ PARAMETERS: dict[str, str] = {
 SYSTEMATIC: dict[str, float] = {
     "fibers_per_ply": 0.02192, "ply_radius": 0.01171, "ply_pitch": 0.003418, "ellipse_x": 0.01816,
     "ellipse_y": 0.02292, "density_epsilon": 0.1416, "density_beta": 0.2305, "fiber_pitch": 0.004503,
-    "migration_min": 0.009925, "migration_frequency": 0.05878, "loop_density": 0.1656,
+    "migration_min": 0.009925, "migration_frequency": 0.05878, "loop_density": 0.1534,
     "hair_density": 0.1488, "loop_max_radius.mean": 0.0284, "loop_max_radius.std": 0.2892,
     "hair_min_radius.mean": 0.0, "hair_min_radius.std": 0.0, "hair_span_radius.mean": 0.0,
-    "hair_span_radius.std": 0.0, "hair_tip": 0.1042, "hair_span_z.mean": 0.00986, "hair_span_z.std": 0.806,
-    "hair_span_theta.mean": 0.5992, "hair_span_theta.std": 1.506,
+    "hair_span_radius.std": 0.0, "hair_tip": 0.07188, "hair_span_z.mean": 0.01067,
+    "hair_span_z.std": 0.8427, "hair_span_theta.mean": 0.6149, "hair_span_theta.std": 1.541,
 }
 
 _BOUNDS = {"density_epsilon": (0.0, 0.5), "density_beta": (0.0, 100.0), "migration_min": (0.0, 1.0)}
