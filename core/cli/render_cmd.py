@@ -7,6 +7,7 @@ import sys
 import time
 from pathlib import Path
 
+from core.cli.textile_yarns import curve_yarns, textile_yarns, yarn_colors
 from core.errors import ParameterError
 
 __all__ = ["register", "run_render"]
@@ -47,7 +48,7 @@ def run_render(args: argparse.Namespace) -> int:
         raise ParameterError(f"-o {args.output}: the folder does not exist")
     if args.textile is not None:
         return _run_textile(args)
-    for flag in ("camera", "look_at", "fov", "up", "scale"):
+    for flag in ("camera", "look_at", "fov", "up", "scale", "yarn", "curve_yarns", "yarn_color"):
         if getattr(args, flag) is not None:
             raise ParameterError(f"--{flag.replace('_', '-')} is an option of textile renders "
                                  "(--textile CURVES)")
@@ -70,29 +71,41 @@ def run_render(args: argparse.Namespace) -> int:
 
 
 def _run_textile(args: argparse.Namespace) -> int:
-    """``yarnfit render --textile CURVES PARAMS``: the view of a textile of one yarn."""
-    from core.params_io import load_params
+    """``yarnfit render --textile CURVES PARAMS``: the view of a textile, each yarn in its own look.
+
+    The yarns are PARAMS and every ``--yarn NAME=PARAMS``, mapped to curves by ``--curve-yarns``
+    as ``yarnfit textile`` maps them; each yarn's fiber class is read from its PARAMS' name and its
+    colour is its ``--yarn-color``, else ``--color``, else the class's.
+    """
+    import numpy as np
+
     from core.render.material import material_for
     from core.render.preview import encode_png
-    from core.render.textile import TextileRenderOptions, render_textile
+    from core.render.textile import PartLook, TextileRenderOptions, render_textile
     from core.render.variant import choose_variant
     from core.textile import load_centre_curves, make_textile
+    from core.textile.yarns import RunMap
 
     if len(args.params) != 1:
-        raise ParameterError(f"--textile renders one yarn (PARAMS), got {len(args.params)}")
+        raise ParameterError(f"--textile renders the yarns of one PARAMS and its --yarn's, got "
+                             f"{len(args.params)} PARAMS")
     if args.length is not None:
         raise ParameterError("--length is an option of yarn previews; a textile shows its own yarns")
+    params, sources, default_id = textile_yarns(args.params[0], args.yarn)
+    colors = yarn_colors(args.yarn_color, params)
     options = {"material": material_for(args.params[0]), **_common_options(args)}
     options.update({k: v for k, v in (("origin", args.camera), ("target", args.look_at), ("fov", args.fov),
                                       ("up", args.up)) if v is not None})
     opts = TextileRenderOptions.of(options)
-    params = load_params(args.params[0])[0]
     variant = choose_variant((args.variant,)) if args.variant else choose_variant()
     start = time.perf_counter()
     curves = load_centre_curves(args.textile, args.spacing)
-    textile = make_textile(curves, params, spacing=args.spacing, seed=opts.seed,
-                           scale=args.scale if args.scale is not None else 1.0)
-    view = render_textile([textile], variant=variant, **options)
+    runs = RunMap.of(curve_yarns(len(curves), default_id, args.curve_yarns, params)).runs()
+    scale = args.scale if args.scale is not None else 1.0
+    textiles = [make_textile(curves.select(np.arange(a, b)), params[y], spacing=args.spacing, seed=opts.seed,
+                             scale=scale) for a, b, y in runs]
+    looks = {y: PartLook(material=material_for(sources[y]), color=colors.get(y, args.color)) for y in params}
+    view = render_textile(textiles, variant=variant, looks=[looks[y] for _, _, y in runs], **options)
     _write(encode_png(view.image), args.output)
     seconds = time.perf_counter() - start
     if args.output != "-" and not args.quiet:
@@ -144,6 +157,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "e.g. silk1 -> silk; else cotton)")
     p.add_argument("--textile", metavar="CURVES",
                    help="render a textile: yarn centre curves (BCC, OBJ, txt) populated with PARAMS")
+    p.add_argument("--yarn", action="append", metavar="NAME=PARAMS",
+                   help="textile: a yarn of it (a preset or parameter file), mapped to curves with "
+                        "--curve-yarns; repeat for several (as yarnfit textile)")
+    p.add_argument("--curve-yarns", metavar="MAP",
+                   help='textile: which curves have which yarn, a JSON object curve index -> yarn name '
+                        "or a file of one; the other curves have PARAMS")
+    p.add_argument("--yarn-color", action="append", metavar="NAME=#RRGGBB",
+                   help="textile: one yarn's fiber colour, sRGB (repeat; default: --color)")
     p.add_argument("--scale", type=float, metavar="X", help="textile: cross-section scale (default: 1)")
     p.add_argument("--spacing", type=float, default=0.01, metavar="D",
                    help="textile: fiber vertex spacing, cm (default: 0.01)")

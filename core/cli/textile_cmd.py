@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from core.cli.output import add_output_arguments, default_yarn_id, output_format, write_geometry
+from core.cli.output import add_output_arguments, output_format, write_geometry
+from core.cli.textile_yarns import curve_yarns, textile_yarns
 from core.errors import ParameterError
 
 __all__ = ["register", "run_textile"]
@@ -39,9 +40,9 @@ def run_textile(args: argparse.Namespace) -> int:
 
     jobs = default_jobs() if args.jobs is None else check_count(args.jobs, "--jobs")
     fmt = output_format(args, "bcc")
-    params, default_id = _yarns(args)
+    params, _, default_id = textile_yarns(args.params, args.yarn, args.yarn_id)
     curves = load_centre_curves(args.curves, args.spacing, kinks=True)
-    per_curve = _curve_yarns(len(curves), default_id, args.curve_yarns, params)
+    per_curve = curve_yarns(len(curves), default_id, args.curve_yarns, params)
     radius = np.array([args.scale * yarn_radius(params[y]) for y in per_curve])
     check_for_yarn(curves, curves.is_closed(), radius, args.curves, kinks=False)
     settings = {"spacing": args.spacing, "seed": args.seed, "scale": args.scale, "perturb": args.perturb}
@@ -69,58 +70,6 @@ def run_textile(args: argparse.Namespace) -> int:
 
 #: The formats that name every fiber's yarn themselves; the others get a yarns file beside them.
 YARN_FORMATS = ("ply", "usd", "usda")
-
-
-def _yarns(args: argparse.Namespace) -> tuple[dict, str]:
-    """The yarns of the command, id -> parameters: every ``--yarn NAME=PARAMS`` and PARAMS (a
-    ``--yarn`` name, or parameters of its own under :func:`default_yarn_id`); and PARAMS' id."""
-    from core.params_io import load_params
-
-    params = {}
-    for given in args.yarn or []:
-        name, sep, source = given.partition("=")
-        if not sep or not name or not source:
-            raise ParameterError(f"--yarn takes NAME=PARAMS (a preset or parameter file), not {given!r}")
-        if name in params:
-            raise ParameterError(f"--yarn {name} is given twice")
-        params[name] = load_params(source)[0]
-    if args.params in params:
-        return params, args.params
-    default_id = default_yarn_id(args)
-    if default_id in params:
-        raise ParameterError(f"PARAMS {args.params!r} has the id {default_id!r} of a --yarn; give another "
-                             "--yarn-id or name that --yarn as PARAMS")
-    params[default_id] = load_params(args.params)[0]
-    return params, default_id
-
-
-def _curve_yarns(n: int, default_id: str, mapping: str | None, params: dict) -> list[str]:
-    """The yarn of every curve: ``default_id``, but where ``--curve-yarns`` (a JSON object curve
-    index -> yarn name, or a file of one; as the service's ``yarns``) names another."""
-    import json
-    import os
-
-    per_curve = [default_id] * n
-    if not mapping:
-        return per_curve
-    text = mapping
-    if not mapping.lstrip().startswith("{") and os.path.isfile(mapping):
-        with open(mapping, encoding="utf-8") as fh:
-            text = fh.read()
-    try:
-        obj = json.loads(text)
-    except ValueError as exc:
-        raise ParameterError(f"--curve-yarns: not JSON, nor a file of it ({exc})") from None
-    if not isinstance(obj, dict):
-        raise ParameterError("--curve-yarns: a JSON object of curve index -> yarn name")
-    for k, v in obj.items():
-        if not (k.isascii() and k.isdigit() and int(k) < n):
-            raise ParameterError(f"--curve-yarns: {k[:40]!r} is not a curve index (the file has {n} curves, "
-                                 f"0..{n - 1})")
-        if v not in params:
-            raise ParameterError(f"--curve-yarns: curve {k}: no yarn {v!r} (yarns: {', '.join(params)})")
-        per_curve[int(k)] = v
-    return per_curve
 
 
 def _format_options(fmt: str, args: argparse.Namespace, yarn_ids) -> dict:

@@ -7,6 +7,7 @@ pixels at 4 samples per pixel, a few seconds each.
 
 import colorsys
 import io
+import json
 
 import matplotlib.image
 import numpy as np
@@ -200,9 +201,34 @@ def test_cli_renders_a_textile(tmp_path, capsys):
     assert "vertices" in err and "in view" in err and "fiber cotton" in err
 
 
+def test_cli_renders_each_yarn_of_a_textile_in_its_colour(tmp_path):
+    # the weave's odd curves (the weft) silk in red, the others cotton1 in blue: both colours are in
+    # view, each on about the half of the fibers in view its curves make (measured 0.38 and 0.39; the
+    # rest highlights and shadow at 4 samples a pixel)
+    from core.formats import write_curves
+
+    curves = tmp_path / "weave.obj"
+    write_curves(str(curves), weave(), "obj")
+    odd = {str(i): "silk" for i in range(1, len(weave()), 2)}
+    out = tmp_path / "weave.png"
+    assert main(["render", "--textile", str(curves), "cotton1", "--yarn", "silk=silk1", "--curve-yarns",
+                 json.dumps(odd), "--color", "#2040c0", "--yarn-color", "silk=#c02020", "-o", str(out),
+                 "--width", str(W), "--height", str(H), "--spp", str(SPP), "--camera", "0,0,1.6",
+                 "--look-at", "0,0,0", "-q"]) == 0
+    rgb8 = np.rint(matplotlib.image.imread(out, format="png") * 255).astype(int)
+    fibers = rgb8[covered(rgb8)]
+    red = np.mean(fibers[:, 0] > 1.5 * fibers[:, 2])
+    blue = np.mean(fibers[:, 2] > 1.5 * fibers[:, 0])
+    assert red > 0.2 and blue > 0.2 and 0.5 < red / blue < 2.0
+
+
 @pytest.mark.parametrize("argv, message", [
     (["cotton1", "--camera", "0,0,1"], "--camera is an option of textile renders"),
-    (["--textile", "CURVES", "cotton1", "silk1"], "renders one yarn"),
+    (["--textile", "CURVES", "cotton1", "silk1"], "one PARAMS and its --yarn's, got 2"),
+    (["--textile", "CURVES", "cotton1", "--yarn", "silk"], "NAME=PARAMS"),
+    (["--textile", "CURVES", "cotton1", "--yarn-color", "silk=#ff0000"], "no yarn 'silk'"),
+    (["--textile", "CURVES", "cotton1", "--curve-yarns", '{"0": "silk"}'], "no yarn 'silk'"),
+    (["cotton1", "--yarn", "silk=silk1"], "--yarn is an option of textile renders"),
     (["--textile", "CURVES", "cotton1", "--camera", "0,0,1"], "give both"),
     (["--textile", "CURVES", "cotton1", "--length", "1"], "--length"),
 ])
