@@ -29,9 +29,10 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from core.curves import Curves
+from core.fit.classify import REGULAR
 from core.fit.untie import spans
 
-__all__ = ["Coverage", "follow_fibers", "followed_spans", "lost_share"]
+__all__ = ["Coverage", "follow_fibers", "followed_spans", "lost_share", "regular_lost_share"]
 
 _ANGLE_TOLERANCE = 0.06   # tangential miss allowed between two pieces of a fiber, in ply semi-axes
 _RADIAL_TOLERANCE = 0.06  # radial miss allowed across no gap, in ply semi-axes
@@ -257,3 +258,30 @@ def lost_share(curves: Curves, ply: np.ndarray, ex: float, ey: float, q: float,
     counts = ((lo[None, :] <= planes[:, None]) & (hi[None, :] >= planes[:, None])).sum(axis=1)
     return Coverage(followed=float(np.median(counts)), held=held, links=int((nxt >= 0).sum()),
                     gap_length=gaps)
+
+
+def regular_lost_share(untied: Curves, label: np.ndarray, whole_hairs: np.ndarray, ply: np.ndarray,
+                       ex: float, ey: float, q: float, z_range: tuple[float, float],
+                       migration_min: float = 0.0) -> Coverage:
+    """:func:`lost_share` of a sample's regular curves: Eq. 6's, the hairs under the threshold left out.
+
+    Parameters
+    ----------
+    untied : Curves
+        Every curve in its ply's frame.
+    label : ndarray of int8
+        Each curve's class (:data:`core.fit.classify.REGULAR`, ...).
+    whole_hairs : ndarray of bool
+        The hairs under the threshold (:func:`core.fit.flyaways.short_hairs`).
+    ply : ndarray of int
+        Each curve's ply.
+    ex, ey, q, z_range, migration_min
+        As for :func:`lost_share`.
+
+    Returns
+    -------
+    Coverage
+        What :func:`lost_share` gives of the regular curves.
+    """
+    regular = (label == REGULAR) & ~whole_hairs
+    return lost_share(untied.select(regular), ply[regular], ex, ey, q, z_range, migration_min)

@@ -32,7 +32,7 @@ from core.fit.axis import fit_axis, to_axis_frame
 from core.fit.centreline import fit_centreline, straighten
 from core.fit.chain import join_pieces
 from core.fit.classify import ALIEN, REGULAR, Classes, classify, radii, reclaim_plies
-from core.fit.coverage import Coverage, lost_share
+from core.fit.coverage import Coverage, regular_lost_share
 from core.fit.damage import RADIUS_EDGES, measure_scan
 from core.fit.density import fit_density
 from core.fit.flyaways import (
@@ -55,7 +55,15 @@ from core.fit.plies import (
     fit_ply_helix,
 )
 from core.fit.state import FitState, SampleFit, yarn_params
-from core.fit.synthesis import Measured, Regenerated, calibrate_hairs, compare, pool, regenerate, synthesize
+from core.fit.synthesis import (
+    Measured,
+    calibrate_hairs,
+    compare,
+    follow_bias,
+    pool,
+    regenerate_rest,
+    synthesize,
+)
 from core.fit.synthesis import measure as measure_scan_flyaways
 from core.fit.untie import fiber_count, plane_crossings, reassign_plies, spans, untie, z_extent
 
@@ -418,37 +426,34 @@ def _sample_flyaways(state: FitState, p: SampleFit) -> tuple[Measured, float]:
 
 
 def _coverage(state: FitState, p: SampleFit) -> Coverage:
-    """What the scan kept of one sample's regular fibers (:func:`~core.fit.coverage.lost_share`)."""
-    regular = (p.classes.label == REGULAR) & ~p.whole_hairs
+    """What the scan kept of one sample's regular fibers (:func:`~core.fit.coverage.regular_lost_share`)."""
     half = 0.5 * p.axis.length
-    return lost_share(p.untied.curves.select(regular), p.ply[regular], *state.ellipse,
-                      state.fiber_wavenumber, (-half, half), state.migration.r_min)
+    return regular_lost_share(p.untied.curves, p.classes.label, p.whole_hairs, p.ply, *state.ellipse,
+                              state.fiber_wavenumber, (-half, half), state.migration.r_min)
 
 
-def fiber_estimate(state: FitState, regenerated: Regenerated) -> int:
+def fiber_estimate(state: FitState, bias: float) -> int:
     """m from the regular fibers followed across the scan's gaps, less what the following adds itself.
 
     The fibers followed at the samples' middles (:func:`~core.fit.coverage.lost_share`, the
     samples' mean weighted by length, over K) count the fibers whose length the scan lost too,
     but the following links pieces of different fibers and carries lonely ends on, and where
     length is lost it loses fibers, more or less by the yarn and the damage. A regeneration of
-    the fitted yarn damaged as the scan was (:func:`~core.fit.synthesis.regenerate`) shows how
-    many fibers it follows per fiber drawn (:attr:`~core.fit.synthesis.Regenerated.follow_bias`);
-    the scan's followed count over it is m.
+    the fitted yarn damaged as the scan was shows how many fibers it follows per fiber drawn
+    (:func:`~core.fit.synthesis.follow_bias`); the scan's followed count over it is m.
 
     Parameters
     ----------
     state : FitState
         A state whose samples' ``coverage`` is set.
-    regenerated : Regenerated
-        The regeneration whose follow bias corrects the count.
+    bias : float
+        The follow bias that corrects the count.
 
     Returns
     -------
     int
         m so estimated (at least 1), or the length's count where the regeneration follows no fiber.
     """
-    bias = regenerated.follow_bias
     if bias <= 0:
         return state.fibers_per_ply
     followed = float(np.average([p.coverage.followed for p in state.samples], weights=state.lengths))
@@ -476,8 +481,8 @@ def flyaway_stage(state: FitState, step: Step) -> None:
     are added by the share of them the fitted yarn draws
     (:func:`~core.fit.flyaways.detectable_share`), and those on the regular
     pieces too short for Eqs. 7-8 by ``migrated_share``. Sets ``flyaways``,
-    ``hairs``, ``loops``, ``fibers_per_ply``, ``kept_share``, ``regenerated``, ``lossy``, ``regular_loops``,
-    ``regular_loop_count``,
+    ``hairs``, ``loops``, ``fibers_per_ply``, ``kept_share``, ``rest``, ``follow_bias``,
+    ``follow_bias_lost``, ``regular_loops``, ``regular_loop_count``,
     ``flyaway_fields``, ``loop_share`` and ``params``.
     """
     hairs = loops = 0
@@ -510,17 +515,19 @@ def flyaway_stage(state: FitState, step: Step) -> None:
     state.params = yarn_params(state)
     state.scan = pool(scans, state.lengths)
     options = state.options
-    if state.regenerated is None:
-        state.regenerated = regenerate(state.params, state.damage, float(state.lengths.max()),
-                                       state.scan.boundary, options.c_min, options.c_max)
+    # the regenerations' damage, length, flyaway threshold and Eq. 6's constants: the scan's
+    like_scan = (state.damage, float(state.lengths.max()), state.scan.boundary, options.c_min, options.c_max)
+    if state.follow_bias is None:
+        state.follow_bias = follow_bias(state.params, *like_scan)
+        if options.validate_fit:  # the regenerate-and-compare check's, at the length's m
+            state.rest = regenerate_rest(state.params, *like_scan)
     held = state.fibers_per_ply
-    m = fiber_estimate(state, state.regenerated)
+    m = fiber_estimate(state, state.follow_bias)
     if m > held:
-        if state.lossy is None:
-            state.lossy = regenerate(state.params.replace(fibers_per_ply=m), state.damage,
-                                     float(state.lengths.max()), state.scan.boundary, options.c_min,
-                                     options.c_max, lost=1.0 - held / m)
-        m = max(held, fiber_estimate(state, state.lossy))
+        if state.follow_bias_lost is None:
+            state.follow_bias_lost = follow_bias(state.params.replace(fibers_per_ply=m), *like_scan,
+                                                 lost=1.0 - held / m)
+        m = max(held, fiber_estimate(state, state.follow_bias_lost))
     if m > held:
         state.kept_share = held / m
         state.fibers_per_ply = m
@@ -550,8 +557,7 @@ def validate_stage(state: FitState, step: Step) -> None:
         "share": [round(float(v), 6) for v in length / max(float(length.sum()), 1e-12)]}
     if state.synthesis is None and options.validate_fit and state.params.hair_density > 0:
         state.synthesis = synthesize(state.params, state.damage, float(state.lengths.max()),
-                                     state.scan.boundary, options.c_min, options.c_max,
-                                     rest=state.regenerated)
+                                     state.scan.boundary, options.c_min, options.c_max, rest=state.rest)
     if state.synthesis is not None:
         rest, hairs, drawn = state.synthesis
         check = compare(state.scan, rest, hairs, state.params.hair_density / drawn)
@@ -574,8 +580,7 @@ def validate_stage(state: FitState, step: Step) -> None:
                                  "gap_length": p.coverage.gap_length} for p in state.samples]
     state.report["lost_material"] = {
         "fibers_per_ply": state.fibers_per_ply, "kept_share": state.kept_share,
-        "follow_bias": state.regenerated.follow_bias,
-        "follow_bias_lost": state.lossy.follow_bias if state.lossy is not None else None}
+        "follow_bias": state.follow_bias, "follow_bias_lost": state.follow_bias_lost}
     if options.validate_fit:
         state.report["validation"] = fit_report.validate(state.params, state.samples, state.total_length,
                                                          options)

@@ -23,7 +23,7 @@ from core.fit.flyaways import FlyawayFit
 from core.fit.migration import LoopHumps, MigrationFit
 from core.fit.options import FitOptions, MeasuredSample
 from core.fit.plies import PlyHelix
-from core.fit.synthesis import Measured, Regenerated
+from core.fit.synthesis import Measured
 from core.fit.untie import UntiedPlies
 from core.model import MAX_FIBERS_PER_PLY, MAX_PITCH, YarnParams
 
@@ -145,10 +145,15 @@ class FitState:
     kept_share : float
         ``flyaways``: the share of the fibers' length the scan kept (the length's m over m; 1
         where the following finds no more fibers than the length holds).
-    regenerated : Regenerated or None
-        ``flyaways``: the fitted yarn without hairs, regenerated and damaged as the scan was
-        (:func:`core.fit.synthesis.regenerate`); made once, the bootstrap's replicates reuse it.
-    lossy : Regenerated or None
+    rest : tuple or None
+        ``flyaways``: the fitted yarn without hairs, regenerated and damaged as the scan was, at
+        the length's m (:func:`core.fit.synthesis.regenerate_rest`), for the regenerate-and-compare
+        check (with ``validate_fit``); made once, as the follow biases.
+    follow_bias : float or None
+        ``flyaways``: fibers followed per fiber drawn on the fitted yarn regenerated and damaged
+        as the scan was (:func:`core.fit.synthesis.follow_bias`); made once, the bootstrap's
+        replicates reuse it.
+    follow_bias_lost : float or None
         ``flyaways``: the same at the m the following gives, with as large a share of its pieces
         lost as the scan lacks; made where that m is more than the length's count, once.
     flyaway_fields : dict
@@ -197,8 +202,9 @@ class FitState:
     loops: int = field(init=False)
     fibers_per_ply: int = field(init=False)
     kept_share: float = 1.0
-    regenerated: Regenerated | None = None
-    lossy: Regenerated | None = None
+    rest: tuple | None = None
+    follow_bias: float | None = None
+    follow_bias_lost: float | None = None
     flyaway_fields: dict = field(init=False)
     regular_loops: list[float] = field(init=False)
     regular_loop_count: float = 0.0

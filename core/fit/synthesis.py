@@ -25,10 +25,10 @@ length inside the ply, the length beyond the boundary and the ends beyond
 it, and a fit whose regeneration misses by more than :data:`MISMATCH_THRESHOLD`
 says so in its report. Fig. 8's (d_min, d_max) scatter is compared beside it.
 
-:func:`regenerate` makes the yarn without its hairs on its own: the fit
-follows its fibers across their gaps as it follows the scan's
-(:func:`core.fit.coverage.lost_share`), and what the following adds on a
-scan that lost nothing corrects m (:func:`core.fit.pipeline.fiber_estimate`).
+:func:`follow_bias` regenerates the yarn to follow its fibers across their
+gaps as the fit follows the scan's (:func:`core.fit.coverage.lost_share`):
+what the following adds on a scan that lost nothing corrects m
+(:func:`core.fit.pipeline.fiber_estimate`).
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ import numpy as np
 
 from core.curves import HAIR, Curves
 from core.fit.classify import ALIEN, FLYAWAY, REGULAR, Classes, classify, radii, reclaim_plies
-from core.fit.coverage import lost_share
+from core.fit.coverage import regular_lost_share
 from core.fit.damage import RADIUS_EDGES, ScanDamage, length_by_radius
 from core.fit.degrade import degrade
 from core.fit.flyaways import FlyawayFit, fit_flyaways, short_hairs
@@ -48,7 +48,7 @@ from core.fit.untie import reassign_plies, untie
 from core.generate import generate
 from core.model import Normal, Sample, YarnParams
 
-__all__ = ["Measured", "Regenerated", "measure", "pool", "regenerate", "synthesize", "calibrate_hairs",
+__all__ = ["Measured", "measure", "pool", "regenerate_rest", "follow_bias", "synthesize", "calibrate_hairs",
            "compare", "weighted_ks", "MISMATCH_THRESHOLD"]
 
 #: The largest relative difference between the measured and the regenerated scan a fit passes with.
@@ -240,11 +240,11 @@ class _Split:
                        (p.ellipse_x, p.ellipse_y), self.z_range, self.wavenumber, p.plies, gap=gap)
 
     def followed(self) -> float:
-        """The regular fibers followed across their gaps (:func:`core.fit.coverage.lost_share`), per ply."""
+        """The regular fibers followed across their gaps (:func:`core.fit.coverage.regular_lost_share`),
+        per ply."""
         p = self.params
-        regular = (self.classes.label == REGULAR) & ~self.whole
-        cover = lost_share(self.untied.select(regular), self.ply[regular], p.ellipse_x, p.ellipse_y,
-                           self.wavenumber, self.z_range, p.migration_min)
+        cover = regular_lost_share(self.untied, self.classes.label, self.whole, self.ply, p.ellipse_x,
+                                   p.ellipse_y, self.wavenumber, self.z_range, p.migration_min)
         return cover.followed / p.plies
 
 
@@ -275,75 +275,64 @@ def _split(curves: Curves, params: YarnParams, boundary: float, length: float, c
     return _Split(un, r, classes, ply, whole, params, length)
 
 
-@dataclass(frozen=True)
-class Regenerated:
-    """The fitted yarn without its hairs, regenerated, damaged as the scan was and measured alike.
-
-    ``measured`` is its measurement, ``alien`` the alien thresholds of Eq. 6 its split took (the
-    hairs are split with the same), ``followed`` its regular fibers followed across their gaps per
-    ply (:func:`core.fit.coverage.lost_share`) and ``drawn`` the m it was generated with.
-    """
-
-    measured: Measured
-    alien: np.ndarray
-    followed: float
-    drawn: int
-
-    @property
-    def follow_bias(self) -> float:
-        """Fibers followed per fiber drawn: what the following makes of a scan that lost nothing."""
-        return self.followed / self.drawn if self.drawn > 0 else 1.0
-
-
-def regenerate(params: YarnParams, damage: ScanDamage, length: float, boundary: float, c_min: float,
-               c_max: float, seed: int = 1, lost: float = 0.0) -> Regenerated:
-    """The fitted yarn regenerated, damaged as measured and measured as the scan was (arguments as
-    :func:`synthesize`'s).
-
-    The measurement is that of the yarn without its hairs, seed ``seed``. The fibers followed are
-    those of the whole yarn, hairs too (the scan's regular curves hold the hairs that pass for
-    regular ones), the mean over :data:`_FOLLOW_REGENERATIONS` seeds from ``seed`` (one
-    regeneration's count spreads by 3-5 %).
+def regenerate_rest(params: YarnParams, damage: ScanDamage, length: float, boundary: float, c_min: float,
+                    c_max: float, seed: int = 1, yarn: Curves | None = None) -> tuple[Measured, np.ndarray]:
+    """The fitted yarn without its hairs regenerated, damaged as measured and measured as the scan was.
 
     Parameters
     ----------
-    params : YarnParams
-        The fitted parameters.
-    damage : ScanDamage
-        The damage measured on the scan.
-    length : float
-        The regenerated sample's length (cm).
-    boundary : float
-        The scan's flyaway threshold (normalised, :attr:`Measured.boundary`).
-    c_min, c_max : float
-        Eq. 6's constants.
-    seed : int
-        The first regeneration's seed.
+    params, damage, length, boundary, c_min, c_max, seed
+        As for :func:`synthesize`.
+    yarn : Curves, optional
+        The yarn :func:`core.generate.generate` makes of ``params`` with ``seed``, when it is made.
+
+    Returns
+    -------
+    tuple
+        The measurement and the alien thresholds of Eq. 6 its split took (the hairs are split
+        with the same).
+    """
+    if yarn is None:
+        yarn = generate(params, Sample(length=length, spacing=0.01), seed=seed)
+    pieces = _damaged(yarn.select(yarn.kind != HAIR), damage, seed)
+    rest = _split(pieces, params, boundary, length, c_min, c_max)
+    return rest.measured(damage.gap_segments), rest.classes.alien_threshold
+
+
+def follow_bias(params: YarnParams, damage: ScanDamage, length: float, boundary: float, c_min: float,
+                c_max: float, seed: int = 1, lost: float = 0.0) -> float:
+    """Fibers followed per fiber drawn on the fitted yarn regenerated, damaged as measured and
+    classified as the scan was (:func:`core.fit.coverage.lost_share`).
+
+    The whole yarn is followed, hairs too (the scan's regular curves hold the hairs that pass for
+    regular ones), and the count is the mean over :data:`_FOLLOW_REGENERATIONS` seeds from
+    ``seed`` (one regeneration's count spreads by 3-5 %).
+
+    Parameters
+    ----------
+    params, damage, length, boundary, c_min, c_max, seed
+        As for :func:`synthesize`.
     lost : float
         The share of the pieces taken out at random after the damage (0: nothing lost).
 
     Returns
     -------
-    Regenerated
-        The measurement, its alien thresholds, the fibers followed per ply and the m drawn.
+    float
+        The fibers followed per ply over m.
     """
-    followed, measured = [], None
+    followed = []
     for j in range(_FOLLOW_REGENERATIONS):
         yarn = generate(params, Sample(length=length, spacing=0.01), seed=seed + j)
-        if measured is None:
-            rest = _split(_damaged(yarn.select(yarn.kind != HAIR), damage, seed), params, boundary, length,
-                          c_min, c_max)
-            measured, alien = rest.measured(damage.gap_segments), rest.classes.alien_threshold
         pieces = _damaged(yarn, damage, seed + j)
         if lost > 0:
             pieces = pieces.select(np.random.default_rng([seed + j, 1]).random(len(pieces)) >= lost)
         followed.append(_split(pieces, params, boundary, length, c_min, c_max).followed())
-    return Regenerated(measured, alien, float(np.mean(followed)), params.fibers_per_ply)
+    return float(np.mean(followed)) / params.fibers_per_ply
 
 
 def synthesize(params: YarnParams, damage: ScanDamage, length: float, boundary: float, c_min: float,
                c_max: float, seed: int = 1,
-               rest: Regenerated | None = None) -> tuple[Measured, Measured, float]:
+               rest: tuple[Measured, np.ndarray] | None = None) -> tuple[Measured, Measured, float]:
     """The fitted yarn regenerated, damaged as measured and measured as the scan was.
 
     The hairs are regenerated apart from the loops and fibers: the yarn
@@ -367,8 +356,8 @@ def synthesize(params: YarnParams, damage: ScanDamage, length: float, boundary: 
         Eq. 6's constants (the alien curves).
     seed : int
         Seed of the generator and of the damage.
-    rest : Regenerated, optional
-        The yarn without its hairs as :func:`regenerate` made it with this ``seed``, when it
+    rest : tuple, optional
+        The yarn without its hairs as :func:`regenerate_rest` made it with this ``seed``, when it
         was made already.
 
     Returns
@@ -380,16 +369,16 @@ def synthesize(params: YarnParams, damage: ScanDamage, length: float, boundary: 
     sample = Sample(length=length, spacing=0.01)
     per_yarn = params.hair_density * length * params.plies
     reps = int(np.clip(np.ceil(_MIN_HAIRS / max(per_yarn, 1e-9)), 1, _MAX_REGENERATIONS))
-    if rest is None:
-        rest = regenerate(params, damage, length, boundary, c_min, c_max, seed)
+    yarn = generate(params, sample, seed=seed)
+    rest, alien = rest if rest is not None else regenerate_rest(params, damage, length, boundary, c_min,
+                                                                c_max, seed, yarn)
     found = []
     for j in range(reps):
-        y = generate(params, sample, seed=seed + j)
+        y = yarn if j == 0 else generate(params, sample, seed=seed + j)
         hairs = _damaged(y.select(y.kind == HAIR), damage, seed + 7919 * (j + 1))
         if len(hairs):
-            found.append(_split(hairs, params, boundary, length, c_min, c_max, rest.alien)
-                         .measured(damage.gap_segments))
-    rest = rest.measured
+            split = _split(hairs, params, boundary, length, c_min, c_max, alien)
+            found.append(split.measured(damage.gap_segments))
     hairs = _sum(found, rest) if found else Measured(FlyawayFit(0, 0, [], [], [], [], 0.0), 0 * rest.length,
                                                         0 * rest.ends, boundary, rest.per)
     return rest, hairs, params.hair_density * reps

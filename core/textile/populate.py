@@ -77,8 +77,8 @@ from core.textile.curves import (
 )
 from core.textile.frames import rotation_minimising_frames
 
-__all__ = ["Textile", "TextilePlan", "Carrier", "make_textile", "plan_textile", "plan_made_textile",
-           "plan_made_textiles", "check_chunk", "populate_stream", "populate", "yarn_seed", "yarn_radius",
+__all__ = ["Textile", "TextilePlan", "Carrier", "make_textile", "plan_textile", "plan_made_textiles",
+           "check_chunk", "populate_stream", "populate", "yarn_seed", "yarn_radius",
            "curve_keys", "carrier", "DEFAULT_SPACING", "STREAM_TEXTILE"]
 
 DEFAULT_SPACING = 0.01  # cm, as the authors' generator
@@ -747,41 +747,16 @@ def plan_textile(curves: Curves | CentreCurves, params: YarnParams, *, spacing: 
     """
     textile = make_textile(curves, params, spacing=spacing, seed=seed, closed=closed, scale=scale,
                            perturb=perturb, frame_spacing=frame_spacing)
-    return plan_made_textile(textile, max_vertices=max_vertices, jobs=jobs, stop=stop)
-
-
-def plan_made_textile(textile: Textile, *, max_vertices: int = DEFAULT_MAX_VERTICES, jobs: int = 1,
-                      stop: Callable[[], None] | None = None) -> TextilePlan:
-    """:func:`plan_textile` of a textile already checked (:func:`make_textile`): counts first,
-    points later.
-
-    Parameters
-    ----------
-    textile : Textile
-        The curves and settings.
-    max_vertices, jobs, stop
-        As for :func:`plan_textile`.
-
-    Returns
-    -------
-    TextilePlan
-        Every fiber's vertex count; points on demand.
-
-    Raises
-    ------
-    ParameterError
-        A curve too long for one sample, or too many vertices.
-    """
     return plan_made_textiles([textile], max_vertices=max_vertices, jobs=jobs, stop=stop)[0]
 
 
 def plan_made_textiles(textiles: list[Textile], *, max_vertices: int = DEFAULT_MAX_VERTICES, jobs: int = 1,
                        stop: Callable[[], None] | None = None) -> list[TextilePlan]:
-    """:func:`plan_made_textile` of each textile (the runs of a textile's yarns, say), the yarns of
-    all their curves planned together: ``jobs`` processes share them however few curves each
-    textile has.
+    """The plan of each textile already checked (:func:`make_textile`; the runs of a textile's yarns,
+    say), the yarns of all their curves planned together: ``jobs`` processes share them however
+    few curves each textile has.
 
-    Each plan is the one :func:`plan_made_textile` makes of its textile alone; every textile's
+    Each plan is the one :func:`plan_textile` makes of its curves alone; every textile's
     bound from below is checked before any yarn is planned.
 
     Parameters
