@@ -1,7 +1,7 @@
 """Calibration of the fit's 90 % intervals on the damage family, and their cost.
 
 Run: ``.venv/bin/python bench/fit_intervals.py [--seeds 0-59] [--modes fibers,tracked]
-[--calibrate 0-29] [--cache FILE] [--cost]`` (from the repository root).
+[--calibrate 0-29 [--folds K]] [--cache FILE] [--cost]`` (from the repository root).
 
 Each case is one yarn of the damage family (``tests/fit/random_yarns.py``: our
 generator on Table-2 parameters, damaged by ``core.fit.degrade.damage_family``,
@@ -14,7 +14,9 @@ with the intervals as fitted. ``--calibrate SEEDS`` measures the systematic
 error sigma_sys on those seeds (each case's need beyond its bootstrap
 spread; of n cases the ceil(0.9 (n + 1))-th smallest, a split-conformal
 bound) and prints the coverage on the other seeds with it: the table of
-docs/fitting.md ("intervals"). The fits are kept in ``--cache`` (JSON), so a
+docs/fitting.md ("intervals"); ``--folds K`` adds the coverage on the calibration
+seeds themselves, each of K groups (seed modulo K) checked against sigma_sys
+measured on the other groups. The fits are kept in ``--cache`` (JSON), so a
 second run only prints. ``--cost`` times cotton1 1 cm and bench/fit.py's
 damaged 2 cm 4 x 110 scan with the intervals off and on, with the load average.
 """
@@ -127,6 +129,19 @@ def _coverage(rows: list[dict], name: str, sigma: float | None) -> tuple[int, in
     return int(sum(ok)), len(ok)
 
 
+def _cross_coverage(rows: list[dict], folds: int) -> dict[str, tuple[int, int]]:
+    """Per parameter, (covered, cases) when each of ``folds`` groups of the fits (by seed) is
+    checked against sigma_sys measured on the other groups: every fit is held out once."""
+    out = {name: (0, 0) for name in PARAMETERS}
+    for f in range(folds):
+        held = [r for r in rows if r["seed"] % folds == f]
+        sigma = _calibrate([r for r in rows if r["seed"] % folds != f])
+        for name in PARAMETERS:
+            a, n = _coverage(held, name, sigma[name])
+            out[name] = (out[name][0] + a, out[name][1] + n)
+    return out
+
+
 def _cost() -> None:
     from bench.fit import _fibers
 
@@ -154,6 +169,9 @@ def main() -> None:
                         help="family seeds, e.g. 0-29,40 (those of at most 1 cm run)")
     parser.add_argument("--modes", default="fibers", help="fibers, tracked or both (comma-separated)")
     parser.add_argument("--calibrate", default=None, help="seeds to measure the systematic error on")
+    parser.add_argument("--folds", type=int, default=0,
+                        help="with --calibrate: also the coverage on the calibration fits, each group of "
+                             "seeds (by seed modulo FOLDS) held out of the calibration once")
     parser.add_argument("--cache", default=str(Path(tempfile.gettempdir()) / "yarnfit_fit_intervals.json"),
                         help="where the fits are kept between runs")
     parser.add_argument("--cost", action="store_true", help="time the intervals off and on instead")
@@ -195,20 +213,24 @@ def main() -> None:
         sigma = _calibrate(train)
         print(f"systematic error measured on {len(train)} fits, coverage on the other {len(check)}:")
         print("SYSTEMATIC = {" + ", ".join(f'"{n}": {v:.4g}' for n, v in sigma.items()) + "}")
+    from core.fit.intervals import SYSTEMATIC
+
     fitted = "calibrated" if sigma else "as fitted"
-    print(f"| parameter | scale | bootstrap alone | {fitted} | sigma_sys |")
-    print("|---|---|---|---|---|")
+    cross = _cross_coverage(train, args.folds) if sigma and args.folds > 1 else None
+    extra = f" {args.folds} folds of the {len(train)} |" if cross else ""
+    print(f"| parameter | scale | bootstrap alone | {fitted} |{extra} sigma_sys |")
+    print("|---|---|---|---|" + ("---|" if cross else "") + "---|")
+
+    def share(a: int, n: int) -> str:
+        return f"{a}/{n} ({100 * a / max(n, 1):.0f} %)"
+
     for name in PARAMETERS:
         a, n = _coverage(check, name, 0.0)
         b, _ = _coverage(check, name, None if sigma is None else sigma[name])
-        s = (sigma or {}).get(name)
-        from core.fit.intervals import SYSTEMATIC
-
-        s = SYSTEMATIC[name] if s is None else s
+        s = SYSTEMATIC[name] if sigma is None else sigma[name]
         note = " (not identifiable)" if name in UNIDENTIFIABLE else ""
-        print(f"| {name}{note} | {PARAMETERS[name]} | {a}/{n} ({100 * a / max(n, 1):.0f} %) | "
-              f"{b}/{n} ({100 * b / max(n, 1):.0f} %) | {s:.3g} |")
-
+        folds = f" {share(*cross[name])} |" if cross else ""
+        print(f"| {name}{note} | {PARAMETERS[name]} | {share(a, n)} | {share(b, n)} |{folds} {s:.3g} |")
 
 if __name__ == "__main__":
     main()

@@ -71,18 +71,18 @@ PARAMETERS: dict[str, str] = {
 }
 
 #: The systematic error sigma_sys per parameter (log scale: relative; linear: the parameter's
-#: units), measured by ``bench/fit_intervals.py --calibrate 0-39`` on the damage family's yarns
-#: of at most 1 cm among seeds 0-39 (30 fits from fibers alone): each case's need beyond its
-#: bootstrap spread, the 28th smallest of the 30 (split conformal, docs/fitting.md "intervals").
+#: units), measured by ``bench/fit_intervals.py --calibrate 0-129`` on the damage family's yarns
+#: of at most 1 cm among seeds 0-129 (76 fits from fibers alone): each case's need beyond its
+#: bootstrap spread, the 70th smallest of the 76 (split conformal, docs/fitting.md "intervals").
 #: 0 for the quantities a straight hair does not show (R_hair_min, R_hair_span one by one).
 SYSTEMATIC: dict[str, float] = {
-    "fibers_per_ply": 0.02192, "ply_radius": 0.01171, "ply_pitch": 0.003418, "ellipse_x": 0.01816,
-    "ellipse_y": 0.02292, "density_epsilon": 0.1416, "density_beta": 0.2305, "fiber_pitch": 0.004503,
-    "migration_min": 0.009925, "migration_frequency": 0.05878, "loop_density": 0.1534,
-    "hair_density": 0.1488, "loop_max_radius.mean": 0.0284, "loop_max_radius.std": 0.2892,
+    "fibers_per_ply": 0.03222, "ply_radius": 0.004952, "ply_pitch": 0.002733, "ellipse_x": 0.02171,
+    "ellipse_y": 0.02758, "density_epsilon": 0.1191, "density_beta": 0.2206, "fiber_pitch": 0.003288,
+    "migration_min": 0.009925, "migration_frequency": 0.05621, "loop_density": 0.1729,
+    "hair_density": 0.2179, "loop_max_radius.mean": 0.0284, "loop_max_radius.std": 0.2892,
     "hair_min_radius.mean": 0.0, "hair_min_radius.std": 0.0, "hair_span_radius.mean": 0.0,
-    "hair_span_radius.std": 0.0, "hair_tip": 0.07188, "hair_span_z.mean": 0.01067,
-    "hair_span_z.std": 0.8427, "hair_span_theta.mean": 0.6149, "hair_span_theta.std": 1.541,
+    "hair_span_radius.std": 0.0, "hair_tip": 0.08357, "hair_span_z.mean": 0.006798,
+    "hair_span_z.std": 0.8754, "hair_span_theta.mean": 0.6155, "hair_span_theta.std": 1.516,
 }
 
 _BOUNDS = {"density_epsilon": (0.0, 0.5), "density_beta": (0.0, 100.0), "migration_min": (0.0, 1.0)}
