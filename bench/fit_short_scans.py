@@ -1,15 +1,15 @@
 """Short scans with short traces, as a micro-CT field of view gives them: the fits and their misses.
 
 Run: ``.venv/bin/python bench/fit_short_scans.py [--seeds 11-18] [--tracked]`` (from the
-repository root). Each case is a random yarn (``tests/fit/random_yarns.py``, K 2-5) on a field of
-view of 0.15-0.5 cm, broken into traces of 0.04-0.1 cm (a few times shorter than the fibers of such
-a view), with gaps of 0.003-0.01 cm after every break, 5-15 % of the traces lost where fibers crowd,
-traces under 0.02 cm discarded, 5-20 % of them hopping onto a neighbouring fiber and vertices
-snapped to 2.6-3.3 um voxels (``core.fit.degrade``); ``--tracked`` adds ply centres 3 % too close to
-the axis and wandering by 5 %. Per case it prints the fitted / true K, m (with the kept share the
+repository root). Each case is a random yarn (``tests/fit/random_yarns.py``, K 2-5) on a micro-CT
+field of view as ``core.fit.degrade.short_scan_damage`` draws it: 0.15-0.5 cm, traced in pieces of
+0.04-0.1 cm (a few times shorter than the fibers of such a view), with gaps after every break,
+pieces lost where fibers crowd, hops onto neighbouring fibers and voxel snapping; ``--tracked``
+adds its ply centres (3 % too close to the axis, wandering by 5 %). Per case it prints the fitted / true K, m (with the kept share the
 fit estimated), hair density, loop density (against the loops realised), hair tip and e_X, what
-the loop count rests on (the loops counted, on flyaway curves and lifted on regular pieces, and the
-share of the regular length the migration fit saw), the seconds, and every criterion of
+the loop count rests on (the loops counted, on flyaway curves and lifted on regular pieces, the
+share of the regular length the migration fit saw and the share in pieces long enough to show a
+loop's hump, ``core.fit.report.sampling_warnings``), the warnings, the seconds, and every criterion of
 ``tests/fit/acceptance.py`` missed. No test holds these cases: the damage is harsher than
 ``tests/fit/test_scans.py``'s, and the misses are the fitter's known gaps on such scans
 (docs/fit-robustness.md, "Short traces").
@@ -20,29 +20,16 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
-
-import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from core.fit import FitOptions, MeasuredSample, fit_yarn  # noqa: E402
-from core.fit.degrade import Damage  # noqa: E402
+from core.fit.degrade import short_scan_damage  # noqa: E402
 from core.generate import generate  # noqa: E402
 from core.model import Sample  # noqa: E402
 from tests.fit.acceptance import Yardstick, misses  # noqa: E402
 from tests.fit.random_yarns import random_params  # noqa: E402
-
-
-def short_scan(seed: int) -> tuple[float, Damage]:
-    """(field of view in cm, damage) of one case."""
-    g = np.random.default_rng([seed, 99])
-    length = float(g.uniform(0.15, 0.5))
-    return length, replace(Damage(), piece_length=float(g.uniform(0.04, 0.1)),
-                           gap=float(g.uniform(0.003, 0.01)), crowd_loss=float(g.uniform(0.05, 0.15)),
-                           swap=float(g.uniform(0.05, 0.2)), voxel=float(g.uniform(2.6e-4, 3.3e-4)),
-                           jitter=1e-4, min_piece_length=0.02, radial_bias=-0.03, centre_wander=0.05)
 
 
 def _seeds(text: str) -> list[int]:
@@ -57,7 +44,7 @@ def main() -> None:
     args = parser.parse_args()
     passed = total = 0
     for seed in _seeds(args.seeds):
-        length, damage = short_scan(seed)
+        length, damage = short_scan_damage(seed)
         truth = random_params(seed, plies=2 + seed % 4)
         sample = Sample(length=length)
         fibers = damage.fibers(generate(truth, sample, seed=seed), seed)
@@ -79,7 +66,8 @@ def main() -> None:
                   f"  hair {p.hair_density / truth.hair_density:.2f}  loop {p.loop_density / max(ref.loops, 1e-9):.2f}"
                   f"  tip {p.hair_span_radius.mean / tip:.2f}  e_X {p.ellipse_x / truth.ellipse_x:.2f}"
                   f"  | loops counted {fly['loops']:.0f}, the migration fit saw {fly['migrated_share']:.2f}"
-                  f" of the regular length  {seconds:.1f} s"
+                  f" of the regular length, humps show on {fly['hump_share']:.2f}, {len(rep.get('warnings', []))}"
+                  f" warnings  {seconds:.1f} s"
                   f"  | {'; '.join(missed.values()) or 'passes'}", flush=True)
     print(f"{passed} of {total} fits pass every criterion")
 

@@ -108,4 +108,6 @@ def _run(args: argparse.Namespace) -> int:
     spread = result.report["density"]["distribution_spread_ks"]
     print(f"fitted {result.params.plies} plies x {result.params.fibers_per_ply} fibers in {total:.1f} s "
           f"-> {out} (radial distribution open to KS {spread:.2f})", file=sys.stderr)
+    for warning in result.report.get("warnings", []):
+        print(f"yarnfit fit: warning: {warning}", file=sys.stderr)
     return 0

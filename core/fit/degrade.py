@@ -37,7 +37,8 @@ from core.curves import Curves
 from core.errors import ParameterError
 from core.model import YarnParams
 
-__all__ = ["Damage", "bend", "damage_family", "degrade", "scan_damage", "tilt", "tracked_ply_centers"]
+__all__ = ["Damage", "bend", "damage_family", "degrade", "scan_damage", "short_scan_damage", "tilt",
+           "tracked_ply_centers"]
 
 
 def _ranks(counts: np.ndarray) -> np.ndarray:
@@ -707,3 +708,33 @@ def scan_damage(seed: int) -> Damage:
                    min_piece_length=float(g.uniform(0.02, 0.05)), swap=float(g.uniform(0.0, 0.08)),
                    voxel=float(g.uniform(3e-4, 6e-4)), radial_bias=float(-g.uniform(0.02, 0.05)),
                    phase_bias=float(g.uniform(-0.1, 0.1)), centre_wander=float(g.uniform(0.0, 0.08)))
+
+
+def short_scan_damage(seed: int) -> tuple[float, Damage]:
+    """A micro-CT field of view: its length, and the damage of a fiber tracker's traces in it.
+
+    A scan of about a thousand slices sees 0.15-0.5 cm of yarn (uniform), and
+    a tracker traces its fibers in pieces a few times shorter than they are:
+    a mean of 0.04-0.1 cm, exponential, with a gap of 0.003-0.01 cm (mean)
+    after every break, 5-15 % of the pieces lost where fibers crowd, pieces
+    under 0.02 cm discarded, 5-20 % of them hopping onto a neighbouring
+    fiber, vertices snapped to 2.6-3.3 um voxels with 1 um of jitter, and ply
+    centres 3 % too close to the axis, wandering by 5 % of the ply-centre
+    distance; the default's dust and 3 % of the fibers lost whole.
+
+    Parameters
+    ----------
+    seed : int
+        Selects the setting.
+
+    Returns
+    -------
+    tuple
+        (the field of view in cm, the damage).
+    """
+    g = np.random.default_rng([seed, 99])
+    length = float(g.uniform(0.15, 0.5))
+    return length, Damage(piece_length=float(g.uniform(0.04, 0.1)), gap=float(g.uniform(0.003, 0.01)),
+                          crowd_loss=float(g.uniform(0.05, 0.15)), swap=float(g.uniform(0.05, 0.2)),
+                          voxel=float(g.uniform(2.6e-4, 3.3e-4)), jitter=1e-4, min_piece_length=0.02,
+                          radial_bias=-0.03, centre_wander=0.05)

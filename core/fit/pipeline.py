@@ -350,7 +350,7 @@ def migration_stage(state: FitState, step: Step) -> None:
     (:func:`~core.fit.migration.fit_migration`) and its refit with a loop
     bump per migration hump (:func:`~core.fit.migration.refit_with_loops`).
     Sets ``fiber_wavenumber``, ``twist_rms``, ``regular``, ``regular_xy``,
-    ``coverage``, ``migrated_share``, ``migration``, ``kept``, ``humps`` and
+    ``coverage``, ``migrated_share``, ``hump_share``, ``migration``, ``kept``, ``humps`` and
     each sample's ``whole_hairs``.
     """
     options, prepared = state.options, state.samples
@@ -367,9 +367,10 @@ def migration_stage(state: FitState, step: Step) -> None:
     min_span = 0.25 * abs(2.0 * np.pi / k_fib)
     # the regular fibers' length, as shares of their samples: the loops the migration fit counts
     # on what of it enters Eqs. 7-8 stand for the loops on all of it
-    regular_length = sum(float(np.minimum(z_extent(c) / p.axis.length, 1.0).sum())
-                         for c, p in zip(regular, prepared))
+    shares = [np.minimum(z_extent(c) / p.axis.length, 1.0) for c, p in zip(regular, prepared)]
+    regular_length = sum(float(v.sum()) for v in shares)
     min_span = _pooled_span(regular, min_span, options.min_fibers)
+    regular_all = regular
     regular = [c.select(z_extent(c) >= min_span) for c in regular]
     # each curve's sample length: its share of it makes the density stage count a broken fiber
     # once, and the loops of a broken piece ramp down to the sample's ends
@@ -388,6 +389,11 @@ def migration_stage(state: FitState, step: Step) -> None:
     state.migration, state.humps = refit_with_loops(reg, x, y, k_fib, mig, half_length=0.5 * sample_length)
     state.fiber_wavenumber, state.twist_rms = k_fib, twist_rms
     state.regular, state.regular_xy = reg, (x, y)
+    # a loop lifts its fiber over one migration period (docs/model.md, step 4): a piece shows its
+    # hump only where it spans half of one, or half the sample where the sample is shorter
+    period = abs(2.0 * np.pi / k_fib) / max(state.migration.s, 1e-9)
+    state.hump_share = sum(float(v[z_extent(c) >= 0.5 * min(period, p.axis.length)].sum())
+                           for v, c, p in zip(shares, regular_all, prepared)) / max(regular_length, 1e-12)
 
 
 # -- density -------------------------------------------------------------------------------
@@ -575,6 +581,11 @@ def validate_stage(state: FitState, step: Step) -> None:
     state.report["flyaways"]["detectable_loop_share"] = state.loop_share
     state.report["density"]["radii_as_bounds"] = int(state.humps.hidden.sum())
     state.report["flyaways"]["migrated_share"] = state.migrated_share
+    state.report["flyaways"]["hump_share"] = state.hump_share
+    short = fit_report.sampling_warnings(state.lengths, state.params.ply_pitch, state.hump_share,
+                                         abs(state.params.fiber_pitch) / max(state.params.migration_frequency, 1e-9))
+    if short:
+        state.report.setdefault("warnings", []).extend(short)
     state.report["coverage"] = [{"kept_share": p.coverage.share, "fibers_followed": p.coverage.followed,
                                  "fibers_held": p.coverage.held, "gaps_bridged": p.coverage.links,
                                  "gap_length": p.coverage.gap_length} for p in state.samples]

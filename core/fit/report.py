@@ -6,7 +6,8 @@ the (d_min, d_max) scatter of Fig. 8, the stacked cross-section of Fig. 7
 the density fit (Eqs. 9-10) and the flyaway counts. :func:`validate`
 regenerates a yarn from the fitted parameters (:func:`core.generate.generate`)
 and compares it with the measurement by radial density profile, bounding
-radius and flyaway statistics. :func:`write_plots` draws these with
+radius and flyaway statistics. :func:`sampling_warnings` says where the scan
+is too short for what the fit reads off it. :func:`write_plots` draws these with
 matplotlib, including one goodness-of-fit figure (and the intervals', when fitted).
 """
 
@@ -19,9 +20,21 @@ import numpy as np
 from core.fit.classify import REGULAR
 from core.fit.density import radial_pdf
 
-__all__ = ["stage_report", "validate", "write_plots", "radial_profile"]
+__all__ = ["stage_report", "validate", "sampling_warnings", "write_plots", "radial_profile",
+           "MIN_PLY_TURN", "MIN_HUMP_SHARE"]
 
 _PROFILE_BINS = 40
+#: The least share of a ply turn a sample spans without a warning: over less, the ply helix (Eq. 4)
+#: bends through under half a turn, and K, its pitch and radius trade against the yarn's axis.
+MIN_PLY_TURN = 0.5
+#: The least share of the regular fibers' length in pieces spanning half a migration period (or half
+#: the sample, where it is shorter) without a warning. A loop lifts its fiber over one migration
+#: period (docs/model.md, step 4), and it is counted where a piece's fit shows the hump over its R_i:
+#: on shorter pieces the loop reads as a larger R_i. On short CT traces (bench/fit_short_scans.py)
+#: the share was 0.07-0.12 on four yarns whose loops came out 0.17-0.52 of the truth; it was 0.58 or
+#: more on the external set and the family, and 0.30-1.0 on 0.45 cm samples whose loops came within
+#: 30 % (docs/fit-robustness.md, "Short traces").
+MIN_HUMP_SHARE = 0.25
 
 
 def _sub(a: np.ndarray, n: int, seed: int = 0) -> np.ndarray:
@@ -106,6 +119,40 @@ def stage_report(*, prepared, cloud, ellipse0, scale, twist_rms, migration, kept
         "flyaways": {"hairs": int(hairs), "loops": round(float(loops), 2),
                      "hair_tips_uncensored": int(sum(len(f.hair_tips) for f in flyaways))},
     }
+
+
+def sampling_warnings(lengths: np.ndarray, ply_pitch: float, hump_share: float,
+                      migration_period: float) -> list[str]:
+    """What the scan is too short to show, as warnings for the report.
+
+    Parameters
+    ----------
+    lengths : ndarray
+        The samples' lengths (cm).
+    ply_pitch : float
+        The fitted ply pitch alpha_ply (cm, signed).
+    hump_share : float
+        The share of the regular fibers' length in pieces spanning half a migration period, or half
+        the sample where it is shorter.
+    migration_period : float
+        The fitted migration period, |alpha| / s (cm).
+
+    Returns
+    -------
+    list of str
+        One sentence per shortfall (:data:`MIN_PLY_TURN`, :data:`MIN_HUMP_SHARE`); empty when none.
+    """
+    out = []
+    turn = float(np.max(lengths)) / abs(ply_pitch) if ply_pitch else np.inf
+    if turn < MIN_PLY_TURN:
+        out.append(f"the sample spans {turn:.2f} of a ply turn (the fitted ply pitch is {abs(ply_pitch):.3g} cm): "
+                   f"K, the ply pitch and the ply radius rest on less than half a turn and may be wrong")
+    if hump_share < MIN_HUMP_SHARE:
+        span = 0.5 * min(migration_period, float(np.max(lengths)))
+        out.append(f"only {100 * hump_share:.0f} % of the regular fibers' length lies in pieces spanning {span:.3g} cm "
+                   f"(half a migration period, or half the sample) or more: the loops on regular fibers, counted "
+                   f"where a piece shows its hump, may be far too few, and the ply ellipse too large")
+    return out
 
 
 def radial_profile(points: np.ndarray, r_max: float) -> np.ndarray:

@@ -128,6 +128,10 @@ class FitState:
     migrated_share : float
         ``migration``: the share of the regular fibers' length (summed ``coverage`` of the curves
         Eq. 6 calls regular, less the hairs under the threshold) that enters Eqs. 7-8.
+    hump_share : float
+        ``migration``: the share of that length in pieces spanning half a migration period (half the
+        sample, where it is shorter) or more, on which a loop's hump shows
+        (:func:`core.fit.report.sampling_warnings`).
     density : DensityFit
         ``density``: epsilon, beta (Eqs. 9-10) and the scale lambda of the radii.
     ellipse : tuple of float
@@ -194,6 +198,7 @@ class FitState:
     humps: LoopHumps = field(init=False)
     coverage: np.ndarray = field(init=False)
     migrated_share: float = 1.0
+    hump_share: float = 1.0
     density: DensityFit = field(init=False)
     ellipse: tuple[float, float] = field(init=False)
     balanced: float = field(init=False)

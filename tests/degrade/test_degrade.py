@@ -6,7 +6,8 @@ import pytest
 from core.cli import main
 from core.curves import Curves
 from core.errors import ParameterError
-from core.fit.degrade import Damage, bend, damage_family, degrade, scan_damage, tilt, tracked_ply_centers
+from core.fit.degrade import (Damage, bend, damage_family, degrade, scan_damage, short_scan_damage, tilt,
+                               tracked_ply_centers)
 from core.formats import read_curves
 from core.presets import load_preset
 from tests.conftest import reference_path
@@ -361,3 +362,13 @@ def test_scan_damage_adds_the_scans_damage_to_the_family():
     assert max(d.swap for d in settings) > 0.07 and max(d.end_cut_degrees for d in settings) > 18
     # the family's own draws are kept: only the new kinds and the pieces change
     assert scan_damage(5).tilt_degrees == damage_family(5).tilt_degrees
+
+
+def test_short_scan_damage_draws_a_micro_ct_field_of_view():
+    drawn = [short_scan_damage(s) for s in range(100)]
+    assert short_scan_damage(5) == short_scan_damage(5)
+    assert all(0.15 <= length <= 0.5 and 0.04 <= d.piece_length <= 0.1 for length, d in drawn)
+    assert all(0.05 <= d.swap <= 0.2 and 2.6e-4 <= d.voxel <= 3.3e-4 and d.min_piece_length == 0.02
+               for _, d in drawn)
+    # the traces are several times shorter than the view
+    assert max(d.piece_length / length for length, d in drawn) < 0.7
