@@ -5,11 +5,12 @@ repository root). Each case is a random yarn (``tests/fit/random_yarns.py``, K 2
 field of view as ``core.fit.degrade.short_scan_damage`` draws it: 0.15-0.5 cm, traced in pieces of
 0.04-0.1 cm (a few times shorter than the fibers of such a view), with gaps after every break,
 pieces lost where fibers crowd, hops onto neighbouring fibers and voxel snapping; ``--tracked``
-adds its ply centres (3 % too close to the axis, wandering by 5 %). Per case it prints the fitted / true K, m (with the kept share the
-fit estimated), hair density, loop density (against the loops realised), hair tip and e_X, what
-the loop count rests on (the loops counted, on flyaway curves and lifted on regular pieces, the
-share of the regular length the migration fit saw and the share in pieces long enough to show a
-loop's hump, ``core.fit.report.sampling_warnings``), the warnings, the seconds, and every criterion of
+adds its ply centres (3 % too close to the axis, wandering by 5 %). Per case it prints the
+fitted / true K, m (with the kept share the fit estimated), hair density, loop density (against
+the loops realised), hair tip and e_X, what the loop count rests on (the loops counted, on
+flyaway curves and lifted on regular pieces or on the fibers they were followed into, the share
+of the regular length they were counted on, and the share in pieces long enough to show a loop's
+hump, ``core.fit.report.sampling_warnings``), the warnings, the seconds and every criterion of
 ``tests/fit/acceptance.py`` missed. No test holds these cases: the damage is harsher than
 ``tests/fit/test_scans.py``'s, and the misses are the fitter's known gaps on such scans
 (docs/fit-robustness.md, "Short traces").
@@ -60,15 +61,16 @@ def main() -> None:
             total += 1
             tip = truth.hair_min_radius.mean + truth.hair_span_radius.mean
             fly = rep["flyaways"]
+            kept, warned = rep["lost_material"]["kept_share"], len(rep.get("warnings", []))
+            loops = p.loop_density / max(ref.loops, 1e-9)
             print(f"seed {seed} {length:.2f} cm, traces {damage.piece_length:.3f} cm"
                   f"{' tracked' if tracked else ''}: K {p.plies}/{truth.plies}"
-                  f"  m {p.fibers_per_ply}/{truth.fibers_per_ply} (kept {rep['lost_material']['kept_share']:.2f})"
-                  f"  hair {p.hair_density / truth.hair_density:.2f}  loop {p.loop_density / max(ref.loops, 1e-9):.2f}"
+                  f"  m {p.fibers_per_ply}/{truth.fibers_per_ply} (kept {kept:.2f})"
+                  f"  hair {p.hair_density / truth.hair_density:.2f}  loop {loops:.2f}"
                   f"  tip {p.hair_span_radius.mean / tip:.2f}  e_X {p.ellipse_x / truth.ellipse_x:.2f}"
-                  f"  | loops counted {fly['loops']:.0f}, the migration fit saw {fly['migrated_share']:.2f}"
-                  f" of the regular length, humps show on {fly['hump_share']:.2f}, {len(rep.get('warnings', []))}"
-                  f" warnings  {seconds:.1f} s"
-                  f"  | {'; '.join(missed.values()) or 'passes'}", flush=True)
+                  f"  | loops counted {fly['loops']:.0f} on {fly['migrated_share']:.2f}"
+                  f" of the regular length, humps show on {fly['hump_share']:.2f}, {warned} warnings"
+                  f"  {seconds:.1f} s  | {'; '.join(missed.values()) or 'passes'}", flush=True)
     print(f"{passed} of {total} fits pass every criterion")
 
 

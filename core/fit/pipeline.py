@@ -32,7 +32,7 @@ from core.fit.axis import fit_axis, to_axis_frame
 from core.fit.centreline import fit_centreline, straighten
 from core.fit.chain import join_pieces
 from core.fit.classify import ALIEN, REGULAR, Classes, classify, radii, reclaim_plies
-from core.fit.coverage import Coverage, regular_lost_share
+from core.fit.coverage import Coverage, follow_fibers, regular_lost_share
 from core.fit.damage import RADIUS_EDGES, measure_scan
 from core.fit.density import fit_density
 from core.fit.flyaways import (
@@ -54,7 +54,8 @@ from core.fit.plies import (
     estimate_ply_count,
     fit_ply_helix,
 )
-from core.fit.state import FitState, SampleFit, yarn_params
+from core.fit.report import MIN_HUMP_SHARE
+from core.fit.state import FitState, FollowedHumps, SampleFit, yarn_params
 from core.fit.synthesis import (
     Measured,
     calibrate_hairs,
@@ -341,6 +342,11 @@ def _pooled_span(regular: list[Curves], quarter_turn: float, fewest: int) -> flo
     return float(extent[min(4 * fewest, len(extent)) - 1])
 
 
+def _regular(p: SampleFit) -> np.ndarray:
+    """The curves of a sample Eq. 6 calls regular, less the hairs under the threshold and points."""
+    return (p.classes.label == REGULAR) & ~p.whole_hairs & (z_extent(p.untied.curves) > 0)
+
+
 def migration_stage(state: FitState, step: Step) -> None:
     """Stage ``migration``: the fiber twist (Eq. 2) and migration (Eqs. 3, 7-8), loops included.
 
@@ -358,8 +364,7 @@ def migration_stage(state: FitState, step: Step) -> None:
     regular = []
     for p in prepared:
         p.whole_hairs = short_hairs(p.untied.curves, p.radius) & (p.classes.label == REGULAR)
-        use = (p.classes.label == REGULAR) & ~p.whole_hairs & (z_extent(p.untied.curves) > 0)
-        regular.append(p.untied.curves.select(use))
+        regular.append(p.untied.curves.select(_regular(p)))
     pooled = Curves.concat(regular)
     k_fib, _, _ = fit_twist(pooled, *_ellipse_xy(pooled, ex0, ey0))
     if k_fib == 0.0:
@@ -394,6 +399,55 @@ def migration_stage(state: FitState, step: Step) -> None:
     period = abs(2.0 * np.pi / k_fib) / max(state.migration.s, 1e-9)
     state.hump_share = sum(float(v[z_extent(c) >= 0.5 * min(period, p.axis.length)].sum())
                            for v, c, p in zip(shares, regular_all, prepared)) / max(regular_length, 1e-12)
+    if state.hump_share < MIN_HUMP_SHARE:
+        state.followed = _followed_humps(prepared, ex0, ey0, k_fib, state.migration.r_min, min_span,
+                                         regular_length)
+        if state.followed is not None:
+            state.migrated_share = state.followed.share
+
+
+def _followed_humps(prepared: list[SampleFit], ex0: float, ey0: float, k: float, r_min: float,
+                    min_span: float, regular_length: float) -> FollowedHumps | None:
+    """The loop humps of the regular pieces followed across their gaps into fibers, for pieces too
+    short to show a hump themselves (a loop spans a migration period, docs/model.md step 4).
+
+    Each sample's regular pieces are linked as :func:`~core.fit.coverage.follow_fibers` links them
+    for m, each fiber's pieces put end to end; the fibers spanning a quarter turn and winding with
+    the twist ``k`` are fitted as the pieces are (Eqs. 7-8 and a loop bump per hump,
+    :func:`~core.fit.migration.refit_with_loops`). None where fewer than two fibers remain.
+    """
+    chains, lengths, held = [], [], []
+    for p in prepared:
+        use = _regular(p)
+        c = p.untied.curves.select(use)
+        nxt = follow_fibers(c, p.ply[use], ex0, ey0, k, r_min)
+        has_prev = np.zeros(len(c), bool)
+        has_prev[nxt[nxt >= 0]] = True
+        extent = z_extent(c)
+        for j in np.flatnonzero(~has_prev):
+            parts, kept = [], 0.0
+            while j >= 0:
+                piece = c[j]
+                parts.append(piece if piece[-1, 2] >= piece[0, 2] else piece[::-1])
+                kept += float(extent[j])
+                j = nxt[j]
+            chains.append(np.concatenate(parts))
+            lengths.append(p.axis.length)
+            held.append(min(kept / p.axis.length, 1.0))
+    fibers = Curves.from_list(chains)
+    lengths, held = np.asarray(lengths), np.asarray(held)
+    use = z_extent(fibers) >= min_span
+    fibers, lengths, held = fibers.select(use), lengths[use], held[use]
+    if len(fibers) < 2:
+        return None
+    _, _, twisting = fit_twist(fibers, *_ellipse_xy(fibers, ex0, ey0))
+    fibers, lengths, held = fibers.select(twisting), lengths[twisting], held[twisting]
+    if len(fibers) < 2:
+        return None
+    x, y = _ellipse_xy(fibers, ex0, ey0)
+    fit, _ = fit_migration(fibers, x, y, k)
+    _, humps = refit_with_loops(fibers, x, y, k, fit, half_length=0.5 * lengths)
+    return FollowedHumps(humps, np.hypot(x, y), min(float(held.sum()) / max(regular_length, 1e-12), 1.0))
 
 
 # -- density -------------------------------------------------------------------------------
@@ -507,8 +561,12 @@ def flyaway_stage(state: FitState, step: Step) -> None:
     total = state.total_length
     state.fibers_per_ply = fiber_count(extent_sum, total, state.plies)
     state.kept_share = 1.0
-    x, y = state.regular_xy
-    reg_loops, reg_count = lifted_humps(state.humps, np.hypot(x, y) / state.density.scale, state.balanced)
+    if state.followed is None:
+        x, y = state.regular_xy
+        reg_loops, reg_count = lifted_humps(state.humps, np.hypot(x, y) / state.density.scale, state.balanced)
+    else:  # pieces too short to show their humps: the humps of the fibers they were followed into
+        f = state.followed
+        reg_loops, reg_count = lifted_humps(f.humps, f.radius / state.density.scale, state.balanced)
     parts.append(FlyawayFit(hairs=0, loops=reg_count, hair_tips=[], loop_peaks=reg_loops,
                             slopes_z=[], slopes_theta=[], hair_extent=0.0))
     loops += reg_count
@@ -582,8 +640,9 @@ def validate_stage(state: FitState, step: Step) -> None:
     state.report["density"]["radii_as_bounds"] = int(state.humps.hidden.sum())
     state.report["flyaways"]["migrated_share"] = state.migrated_share
     state.report["flyaways"]["hump_share"] = state.hump_share
-    short = fit_report.sampling_warnings(state.lengths, state.params.ply_pitch, state.hump_share,
-                                         abs(state.params.fiber_pitch) / max(state.params.migration_frequency, 1e-9))
+    state.report["flyaways"]["loops_on_followed_fibers"] = state.followed is not None
+    period = abs(state.params.fiber_pitch) / max(state.params.migration_frequency, 1e-9)
+    short = fit_report.sampling_warnings(state.lengths, state.params.ply_pitch, state.hump_share, period)
     if short:
         state.report.setdefault("warnings", []).extend(short)
     state.report["coverage"] = [{"kept_share": p.coverage.share, "fibers_followed": p.coverage.followed,

@@ -145,13 +145,15 @@ def sampling_warnings(lengths: np.ndarray, ply_pitch: float, hump_share: float,
     out = []
     turn = float(np.max(lengths)) / abs(ply_pitch) if ply_pitch else np.inf
     if turn < MIN_PLY_TURN:
-        out.append(f"the sample spans {turn:.2f} of a ply turn (the fitted ply pitch is {abs(ply_pitch):.3g} cm): "
-                   f"K, the ply pitch and the ply radius rest on less than half a turn and may be wrong")
+        out.append(f"the sample spans {turn:.2f} of a ply turn (the fitted ply pitch is "
+                   f"{abs(ply_pitch):.3g} cm): K, the ply pitch and the ply radius rest on less than half "
+                   f"a turn and may be wrong")
     if hump_share < MIN_HUMP_SHARE:
         span = 0.5 * min(migration_period, float(np.max(lengths)))
-        out.append(f"only {100 * hump_share:.0f} % of the regular fibers' length lies in pieces spanning {span:.3g} cm "
-                   f"(half a migration period, or half the sample) or more: the loops on regular fibers, counted "
-                   f"where a piece shows its hump, may be far too few, and the ply ellipse too large")
+        out.append(f"only {100 * hump_share:.0f} % of the regular fibers' length lies in pieces spanning "
+                   f"{span:.3g} cm (half a migration period, or half the sample) or more: the loops on "
+                   f"regular fibers, counted on the fibers the pieces were followed into, may be too "
+                   f"few, and the ply ellipse too large")
     return out
 
 

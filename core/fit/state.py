@@ -27,7 +27,22 @@ from core.fit.synthesis import Measured
 from core.fit.untie import UntiedPlies
 from core.model import MAX_FIBERS_PER_PLY, MAX_PITCH, YarnParams
 
-__all__ = ["SampleFit", "FitState", "yarn_params"]
+__all__ = ["SampleFit", "FollowedHumps", "FitState", "yarn_params"]
+
+
+@dataclass(frozen=True)
+class FollowedHumps:
+    """The loop humps of the regular fibers followed across their gaps (``migration``, where the
+    pieces are too short to show their own; :func:`core.fit.pipeline.migration_stage`).
+
+    ``humps`` is the fit with a loop bump per migration hump, ``radius`` every vertex's
+    provisional normalised radius, ``share`` the share of the regular fibers' length the fitted
+    fibers' pieces hold.
+    """
+
+    humps: LoopHumps
+    radius: np.ndarray
+    share: float
 
 
 @dataclass
@@ -132,6 +147,9 @@ class FitState:
         ``migration``: the share of that length in pieces spanning half a migration period (half the
         sample, where it is shorter) or more, on which a loop's hump shows
         (:func:`core.fit.report.sampling_warnings`).
+    followed : FollowedHumps or None
+        ``migration``: where ``hump_share`` is under :data:`core.fit.report.MIN_HUMP_SHARE`, the
+        humps of the pieces followed into fibers, on which the loops are counted instead.
     density : DensityFit
         ``density``: epsilon, beta (Eqs. 9-10) and the scale lambda of the radii.
     ellipse : tuple of float
@@ -199,6 +217,7 @@ class FitState:
     coverage: np.ndarray = field(init=False)
     migrated_share: float = 1.0
     hump_share: float = 1.0
+    followed: FollowedHumps | None = None
     density: DensityFit = field(init=False)
     ellipse: tuple[float, float] = field(init=False)
     balanced: float = field(init=False)

@@ -6,8 +6,16 @@ import pytest
 from core.cli import main
 from core.curves import Curves
 from core.errors import ParameterError
-from core.fit.degrade import (Damage, bend, damage_family, degrade, scan_damage, short_scan_damage, tilt,
-                               tracked_ply_centers)
+from core.fit.degrade import (
+    Damage,
+    bend,
+    damage_family,
+    degrade,
+    scan_damage,
+    short_scan_damage,
+    tilt,
+    tracked_ply_centers,
+)
 from core.formats import read_curves
 from core.presets import load_preset
 from tests.conftest import reference_path

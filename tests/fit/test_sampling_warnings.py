@@ -58,3 +58,19 @@ def test_a_sample_under_half_a_ply_turn_warns() -> None:
     assert any("of a ply turn" in w for w in short)
     long, _ = _warnings(generate(truth, Sample(length=1.0), seed=17))
     assert long == []
+
+
+def test_loops_too_short_to_show_on_pieces_are_counted_on_the_fibers_followed() -> None:
+    """Where the pieces are too short to show a loop's hump, the loops are counted on the fibers the
+    pieces are followed into across their gaps (core.fit.coverage.follow_fibers, as for m): the
+    micro-CT view of seed 12 (0.46 cm, traces of 0.07 cm) fits every criterion of
+    tests/fit/acceptance.py, its loops 0.71 of those realised; counted on the pieces they came out
+    0.34 of them, a miss (docs/fit-robustness.md, "Short traces")."""
+    from tests.fit.acceptance import Yardstick, assert_accepted
+
+    length, damage = short_scan_damage(12)
+    truth = random_params(12, plies=2)
+    fibers = damage.fibers(generate(truth, Sample(length=length), seed=12), 12)
+    result = fit_yarn(MeasuredSample(fibers), FitOptions(validate_fit=False))
+    assert result.report["flyaways"]["loops_on_followed_fibers"]
+    assert_accepted(result.params, Yardstick.generated(truth, length, 12), set())
