@@ -33,7 +33,7 @@ from core.curves import Curves
 from core.errors import FitError
 from core.fit import kernels
 
-__all__ = ["MigrationFit", "LoopHumps", "HumpSums", "hump_sums", "fit_twist", "fit_migration",
+__all__ = ["MigrationFit", "LoopHumps", "HumpSums", "hump_sums", "fit_twist", "winding", "fit_migration",
            "fit_loop_humps", "open_ends",
            "refit_with_loops", "vertex_weights"]
 
@@ -107,14 +107,7 @@ def fit_twist(curves: Curves, x: np.ndarray, y: np.ndarray) -> tuple[float, floa
     keep = np.ones(n, bool)
     k = 0.0
     for _ in range(3):
-        wk = w * keep[seg]
-        sw = np.bincount(seg, wk, n)
-        good = sw > 0
-        zm = np.where(good, np.bincount(seg, wk * z, n) / np.where(good, sw, 1), 0)
-        pm = np.where(good, np.bincount(seg, wk * phi, n) / np.where(good, sw, 1), 0)
-        dz, dp = z - zm[seg], phi - pm[seg]
-        szz = np.bincount(seg, wk * dz * dz, n)
-        szp = np.bincount(seg, wk * dz * dp, n)
+        zm, pm, szz, szp, good = _slope_sums(seg, n, z, phi, w * keep[seg])
         if szz.sum() <= 0:
             raise FitError("the regular fibers are too short to measure their twist")
         k = float(szp.sum() / szz.sum())
@@ -123,6 +116,42 @@ def fit_twist(curves: Curves, x: np.ndarray, y: np.ndarray) -> tuple[float, floa
     res = phi - pm[seg] - k * (z - zm[seg])
     rms = float(np.sqrt(np.sum(w * keep[seg] * res ** 2) / max(np.sum(w * keep[seg]), 1e-300)))
     return k, rms, keep
+
+
+def winding(curves: Curves, x: np.ndarray, y: np.ndarray, k: float) -> np.ndarray:
+    """Which curves wind with the fiber twist ``k``: each one's own angular slope (as
+    :func:`fit_twist` measures the pooled one) within 50 % of it.
+
+    Parameters
+    ----------
+    curves : Curves
+        Untied regular curves.
+    x, y : ndarray
+        Every vertex's (X/e_X, Y/e_Y).
+    k : float
+        The fiber wavenumber.
+
+    Returns
+    -------
+    ndarray of bool
+        One flag per curve.
+    """
+    w = (x * x + y * y) * vertex_weights(curves)
+    phi = _unwrapped(curves, x, y)
+    _, _, szz, szp, good = _slope_sums(curves.segment_ids(), len(curves), curves.points[:, 2], phi, w)
+    own = szp / np.where(szz > 0, szz, 1)
+    return good & (szz > 0) & (np.abs(own - k) <= 0.5 * abs(k) + 1e-9)
+
+
+def _slope_sums(seg: np.ndarray, n: int, z: np.ndarray, phi: np.ndarray, w: np.ndarray) -> tuple:
+    """Per curve: the weighted means of z and of the angle, the sums of squares and products of
+    their deviations (the least-squares slope is the ratio) and whether the curve has weight."""
+    sw = np.bincount(seg, w, n)
+    good = sw > 0
+    zm = np.where(good, np.bincount(seg, w * z, n) / np.where(good, sw, 1), 0)
+    pm = np.where(good, np.bincount(seg, w * phi, n) / np.where(good, sw, 1), 0)
+    dz, dp = z - zm[seg], phi - pm[seg]
+    return zm, pm, np.bincount(seg, w * dz * dz, n), np.bincount(seg, w * dz * dp, n), good
 
 
 @dataclass(frozen=True)

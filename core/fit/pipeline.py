@@ -43,7 +43,7 @@ from core.fit.flyaways import (
     short_hairs,
 )
 from core.fit.intervals import fit_intervals
-from core.fit.migration import fit_migration, fit_twist, refit_with_loops
+from core.fit.migration import fit_migration, fit_twist, refit_with_loops, winding
 from core.fit.options import FitOptions, FitResult, MeasuredSample
 from core.fit.orbits import fit_orbits
 from core.fit.plies import (
@@ -440,7 +440,7 @@ def _followed_humps(prepared: list[SampleFit], ex0: float, ey0: float, k: float,
     fibers, lengths, held = fibers.select(use), lengths[use], held[use]
     if len(fibers) < 2:
         return None
-    _, _, twisting = fit_twist(fibers, *_ellipse_xy(fibers, ex0, ey0))
+    twisting = winding(fibers, *_ellipse_xy(fibers, ex0, ey0), k)
     fibers, lengths, held = fibers.select(twisting), lengths[twisting], held[twisting]
     if len(fibers) < 2:
         return None
