@@ -20,6 +20,7 @@ from core.errors import FitError
 __all__ = ["YarnAxis", "fiber_direction", "fit_axis", "to_axis_frame"]
 
 _DUST_FACTOR = 4.0  # a curve whose closest vertex lies beyond 4 median radii is dust
+_APART = 1.2  # the direction tensor's axis eigenvalue over the next, and the two across, told apart
 
 
 @dataclass(frozen=True)
@@ -108,7 +109,11 @@ def fiber_direction(fibers: Curves) -> np.ndarray:
     if len(w) < 3:
         raise FitError("no yarn found: the fibers have too few vertices to show a direction")
     evals, evecs = np.linalg.eigh(w.T @ w)
-    if evals[-1] < 2.0 * evals[-2]:
+    # fibers at a helix angle a about the axis, at every angle about it, give it cos^2 a and each
+    # direction across sin^2 a / 2: twice the others under 45 degrees, and over it (plies of a
+    # wide yarn turning steeply) still apart from the two across, which are alike
+    winding = evals[-1] >= _APART * evals[-2] and evals[-2] <= _APART * evals[-3]
+    if evals[-1] < 2.0 * evals[-2] and not winding:
         raise FitError("no yarn found: the fiber points are not elongated along any axis and the "
                        "fibers run in no common direction")
     return evecs[:, -1]

@@ -10,17 +10,19 @@ from core.fit.centreline import fit_centreline, straighten
 from core.fit.degrade import bend, tilt
 
 
-def helix_yarn(length: float, plies: int = 3, fibers: int = 40, seed: int = 0) -> Curves:
+def helix_yarn(length: float, plies: int = 3, fibers: int = 40, seed: int = 0, centre: float = 0.03,
+               pitch: float = 0.4) -> Curves:
     """Fibers of ``plies`` plies of ``fibers`` each, wound about the z axis (ply centres at
-    0.03 cm, ply pitch 0.4 cm, fibers at random places within 0.025 cm of their ply centre)."""
+    ``centre`` cm, ply pitch ``pitch`` cm, fibers at random places within 0.025 cm of their ply
+    centre)."""
     rng = np.random.default_rng(seed)
     z = np.arange(-0.5 * length, 0.5 * length, 0.005)
     out = []
     for ply in range(plies):
         for _ in range(fibers):
             r, a = 0.025 * np.sqrt(rng.random()), rng.uniform(0, 2 * np.pi)
-            turn = 2 * np.pi * z / 0.4 + 2 * np.pi * ply / plies
-            c = 0.03 * np.exp(1j * turn) + r * np.exp(1j * (a - 2 * np.pi * z / 0.5))
+            turn = 2 * np.pi * z / pitch + 2 * np.pi * ply / plies
+            c = centre * np.exp(1j * turn) + r * np.exp(1j * (a - 2 * np.pi * z / 0.5))
             out.append(np.column_stack([c.real, c.imag, z]))
     return Curves.from_list(out)
 
@@ -64,6 +66,22 @@ def test_a_sample_shorter_than_wide_takes_its_axis_from_the_fibers():
     axis_dir = tilt(unit_z, 20.0, 0.4).points[1]
     assert abs(d @ axis_dir) > np.cos(np.radians(2.0))
     assert fit_axis(yarn).tilt == pytest.approx(np.radians(20.0), abs=np.radians(2.0))
+
+
+def test_steeply_wound_plies_give_the_axis_from_the_fibers():
+    """Five plies 0.06 cm off the axis turning every 0.3 cm (family yarn 93 is alike: its ply centres
+    at 0.061 cm turn every 0.36 cm) run at about 50 degrees to it: along the axis the direction
+    tensor is no longer twice either direction across it, but the two across are alike and the
+    axis stands apart from them (before, such a 0.5 cm sample was refused)."""
+    yarn = tilt(helix_yarn(0.3, plies=5, seed=4, centre=0.06, pitch=0.3), 10.0, 1.2)
+    seg = yarn.segment_ids()
+    d = (yarn.points[2:] - yarn.points[:-2])[seg[2:] == seg[:-2]]
+    w = d / np.sqrt(np.linalg.norm(d, axis=1))[:, None]
+    evals = np.linalg.eigvalsh(w.T @ w)
+    assert evals[-1] < 2 * evals[-2]
+    unit_z = Curves(np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 1.0]]), np.array([0, 2]))
+    axis_dir = tilt(unit_z, 10.0, 1.2).points[1]
+    assert abs(fiber_direction(yarn) @ axis_dir) > np.cos(np.radians(3.0))
 
 
 def test_fibers_in_no_common_direction_are_refused():
