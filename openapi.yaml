@@ -2669,6 +2669,14 @@ components:
             type: object
           - type: 'null'
           title: Report
+        warnings:
+          items:
+            type: string
+          type: array
+          title: Warnings
+          description: 'What the fit cannot vouch for, the report''s warnings: a regeneration that does
+            not reproduce the scan, a sample spanning under half a ply turn, pieces too short to show
+            the loops (docs/fitting.md, "Warnings"). Empty when there are none or no report yet.'
         uploads:
           items:
             $ref: '#/components/schemas/UploadOut'

@@ -143,6 +143,10 @@ class JobOut(BaseModel):
     options: dict[str, Any]
     timings: dict[str, Any] | None
     report: dict[str, Any] | None
+    warnings: list[str] = Field(default_factory=list, description=(
+        "What the fit cannot vouch for, the report's warnings: a regeneration that does not "
+        "reproduce the scan, a sample spanning under half a ply turn, pieces too short to show "
+        "the loops (docs/fitting.md, \"Warnings\"). Empty when there are none or no report yet."))
     uploads: list[UploadOut]
     created_at: datetime
     started_at: datetime | None

@@ -34,7 +34,8 @@ def job_out(job: FitJob) -> JobOut:
     return JobOut(
         id=job.id, state=job.state, stage=job.stage, progress=job.progress, attempts=job.attempts,
         max_attempts=job.max_attempts, yarn_id=job.yarn_id, reason=job.reason, options=job.options,
-        timings=job.timings, report=job.report, created_at=job.created_at, started_at=job.started_at,
+        timings=job.timings, report=job.report, warnings=(job.report or {}).get("warnings", []),
+        created_at=job.created_at, started_at=job.started_at,
         finished_at=job.finished_at, updated_at=job.updated_at,
         uploads=[UploadOut(role=u.role, position=u.position, name=u.original_name, size=u.size,
                            sha256=u.sha256) for u in job.uploads],

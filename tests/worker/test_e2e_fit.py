@@ -78,6 +78,7 @@ def _fit_and_stream(base: str, key: str, upload) -> dict:
         fitted_s = time.monotonic() - t0
         assert job["state"] == "succeeded", job["reason"]
         assert job["yarn_id"] and job["report"] and job["timings"]
+        assert job["warnings"] == job["report"].get("warnings", [])
         assert any(state == "running" for state, _ in seen) or fitted_s < 2, seen
 
         params = http.get(f"/yarns/{job['yarn_id']}/params").json()
