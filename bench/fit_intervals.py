@@ -37,7 +37,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from core.fit import FitOptions, MeasuredSample, fit_yarn  # noqa: E402
-from core.fit.intervals import PARAMETERS, interval, parameter_values  # noqa: E402
+from core.fit.intervals import PARAMETERS, SYSTEMATIC, interval, parameter_values  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 #: quantities a straight hair does not show (the fit states R_hair_min = N(0, 0); only the tip,
@@ -213,8 +213,6 @@ def main() -> None:
         sigma = _calibrate(train)
         print(f"systematic error measured on {len(train)} fits, coverage on the other {len(check)}:")
         print("SYSTEMATIC = {" + ", ".join(f'"{n}": {v:.4g}' for n, v in sigma.items()) + "}")
-    from core.fit.intervals import SYSTEMATIC
-
     fitted = "calibrated" if sigma else "as fitted"
     cross = _cross_coverage(train, args.folds) if sigma and args.folds > 1 else None
     extra = f" {args.folds} folds of the {len(train)} |" if cross else ""

@@ -25,6 +25,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from bench.fit_intervals import _seeds  # noqa: E402
 from core.fit import FitOptions, MeasuredSample, fit_yarn  # noqa: E402
 from core.fit.degrade import short_scan_damage  # noqa: E402
 from core.generate import generate  # noqa: E402
@@ -33,14 +34,9 @@ from tests.fit.acceptance import Yardstick, misses  # noqa: E402
 from tests.fit.random_yarns import random_params  # noqa: E402
 
 
-def _seeds(text: str) -> list[int]:
-    lo, _, hi = text.partition("-")
-    return list(range(int(lo), int(hi or lo) + 1))
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", default="11-18", help="a seed or a range, e.g. 11-18")
+    parser.add_argument("--seeds", default="11-18", help="seeds and ranges, e.g. 11-18 or 3,11-14")
     parser.add_argument("--tracked", action="store_true", help="fit with tracked ply centres too")
     args = parser.parse_args()
     passed = total = 0

@@ -32,7 +32,8 @@ from core.curves import Curves
 from core.fit.classify import REGULAR
 from core.fit.untie import spans
 
-__all__ = ["Coverage", "follow_fibers", "followed_spans", "lost_share", "regular_lost_share"]
+__all__ = ["Coverage", "follow_fibers", "followed_spans", "linked_fibers", "lost_share",
+           "regular_lost_share"]
 
 _ANGLE_TOLERANCE = 0.06   # tangential miss allowed between two pieces of a fiber, in ply semi-axes
 _RADIAL_TOLERANCE = 0.06  # radial miss allowed across no gap, in ply semi-axes
@@ -197,17 +198,36 @@ def followed_spans(curves: Curves, ply: np.ndarray, ex: float, ey: float, q: flo
     z0 = np.where(fiber_like & ~before, z_range[0], z0)
     z1 = np.where(fiber_like & ~after, z_range[1], z1)
     # walk every chain from a curve nothing links into; its fiber covers [first start, last end]
-    has_prev = np.zeros(len(curves), bool)
-    has_prev[nxt[nxt >= 0]] = True
-    heads = np.flatnonzero(~has_prev)
-    lo, hi = z0[heads].copy(), z1[heads].copy()
-    for k, c in enumerate(heads):
-        steps = 0
-        while nxt[c] >= 0 and steps < len(curves):
-            c = nxt[c]
-            hi[k] = max(hi[k], z1[c])
-            steps += 1
+    fibers = linked_fibers(nxt)
+    lo = np.array([z0[f[0]] for f in fibers])
+    hi = np.array([z1[f].max() for f in fibers])
     return lo, hi, nxt
+
+
+def linked_fibers(nxt: np.ndarray) -> list[np.ndarray]:
+    """The fibers :func:`follow_fibers`' links make: each one's curves in order, from a curve nothing
+    links into.
+
+    Parameters
+    ----------
+    nxt : ndarray of int
+        The curve that carries each curve on (-1: none).
+
+    Returns
+    -------
+    list of ndarray of int
+        One array of curve indices per fiber.
+    """
+    has_prev = np.zeros(len(nxt), bool)
+    has_prev[nxt[nxt >= 0]] = True
+    fibers = []
+    for c in np.flatnonzero(~has_prev):
+        members = [c]
+        while nxt[c] >= 0 and len(members) <= len(nxt):
+            c = nxt[c]
+            members.append(c)
+        fibers.append(np.array(members))
+    return fibers
 
 
 def lost_share(curves: Curves, ply: np.ndarray, ex: float, ey: float, q: float,

@@ -32,7 +32,7 @@ from core.fit.axis import fit_axis, to_axis_frame
 from core.fit.centreline import fit_centreline, straighten
 from core.fit.chain import join_pieces
 from core.fit.classify import ALIEN, REGULAR, Classes, classify, radii, reclaim_plies
-from core.fit.coverage import Coverage, follow_fibers, regular_lost_share
+from core.fit.coverage import Coverage, follow_fibers, linked_fibers, regular_lost_share
 from core.fit.damage import RADIUS_EDGES, measure_scan
 from core.fit.density import fit_density
 from core.fit.flyaways import (
@@ -420,20 +420,12 @@ def _followed_humps(prepared: list[SampleFit], ex0: float, ey0: float, k: float,
     for p in prepared:
         use = _regular(p)
         c = p.untied.curves.select(use)
-        nxt = follow_fibers(c, p.ply[use], ex0, ey0, k, r_min)
-        has_prev = np.zeros(len(c), bool)
-        has_prev[nxt[nxt >= 0]] = True
         extent = z_extent(c)
-        for j in np.flatnonzero(~has_prev):
-            parts, kept = [], 0.0
-            while j >= 0:
-                piece = c[j]
-                parts.append(piece if piece[-1, 2] >= piece[0, 2] else piece[::-1])
-                kept += float(extent[j])
-                j = nxt[j]
-            chains.append(np.concatenate(parts))
+        for members in linked_fibers(follow_fibers(c, p.ply[use], ex0, ey0, k, r_min)):
+            pieces = [c[j] for j in members]
+            chains.append(np.concatenate([q if q[-1, 2] >= q[0, 2] else q[::-1] for q in pieces]))
             lengths.append(p.axis.length)
-            held.append(min(kept / p.axis.length, 1.0))
+            held.append(min(float(extent[members].sum()) / p.axis.length, 1.0))
     fibers = Curves.from_list(chains)
     lengths, held = np.asarray(lengths), np.asarray(held)
     use = z_extent(fibers) >= min_span
