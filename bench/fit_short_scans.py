@@ -1,11 +1,14 @@
 """Short scans with short traces, as a micro-CT field of view gives them: the fits and their misses.
 
-Run: ``.venv/bin/python bench/fit_short_scans.py [--seeds 11-18] [--tracked]`` (from the
-repository root). Each case is a random yarn (``tests/fit/random_yarns.py``, K 2-5) on a micro-CT
-field of view as ``core.fit.degrade.short_scan_damage`` draws it: 0.15-0.5 cm, traced in pieces of
-0.04-0.1 cm (a few times shorter than the fibers of such a view), with gaps after every break,
-pieces lost where fibers crowd, hops onto neighbouring fibers and voxel snapping; ``--tracked``
-adds its ply centres (3 % too close to the axis, wandering by 5 %). Per case it prints the
+Run: ``.venv/bin/python bench/fit_short_scans.py [--seeds 11-18] [--tracked] [--damage scan]``
+(from the repository root). Each case is a random yarn (``tests/fit/random_yarns.py``, K 2-5) on a
+micro-CT field of view as ``core.fit.degrade.short_scan_damage`` draws it: 0.15-0.5 cm, traced in
+pieces of 0.04-0.1 cm (a few times shorter than the fibers of such a view), with gaps after every
+break, pieces lost where fibers crowd, hops onto neighbouring fibers and voxel snapping;
+``--tracked`` adds its ply centres (3 % too close to the axis, wandering by 5 %). With ``--damage
+scan`` the yarn is 1-3 cm (1 + seed % 3) under every damage of ``core.fit.degrade.scan_damage`` at
+once (a tracker's output: bent, a third of the material lost, swaps, voxels, pieces of 0.12-0.3
+cm) instead; ``tests/fit/test_scans.py`` holds them one at a time. Per case it prints the
 fitted / true K, m (with the kept share the fit estimated), hair density, loop density (against
 the loops realised), hair tip and e_X, what the loop count rests on (the loops counted, on
 flyaway curves and lifted on regular pieces or on the fibers they were followed into, the share
@@ -27,7 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench.fit_intervals import _seeds  # noqa: E402
 from core.fit import FitOptions, MeasuredSample, fit_yarn  # noqa: E402
-from core.fit.degrade import short_scan_damage  # noqa: E402
+from core.fit.degrade import scan_damage, short_scan_damage  # noqa: E402
 from core.generate import generate  # noqa: E402
 from core.model import Sample  # noqa: E402
 from tests.fit.acceptance import Yardstick, misses  # noqa: E402
@@ -38,10 +41,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", default="11-18", help="seeds and ranges, e.g. 11-18 or 3,11-14")
     parser.add_argument("--tracked", action="store_true", help="fit with tracked ply centres too")
+    parser.add_argument("--damage", choices=("short", "scan"), default="short",
+                        help="short_scan_damage's views (default) or scan_damage's 1-3 cm scans")
     args = parser.parse_args()
     passed = total = 0
     for seed in _seeds(args.seeds):
-        length, damage = short_scan_damage(seed)
+        length, damage = short_scan_damage(seed) if args.damage == "short" else (1.0 + seed % 3,
+                                                                                  scan_damage(seed))
         truth = random_params(seed, plies=2 + seed % 4)
         sample = Sample(length=length)
         fibers = damage.fibers(generate(truth, sample, seed=seed), seed)

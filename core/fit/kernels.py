@@ -408,7 +408,7 @@ def orbit_sums(offsets, z, w, turn, vertex, k, q):
 
     Returns
     -------
-    ndarray of complex, shape (fibers, 22)
+    ndarray of complex, shape (fibers, 32)
         The sums of :meth:`core.fit.orbits._Orbits.solve`.
     """
     with _LAUNCH:
@@ -427,7 +427,7 @@ def orbit_residual(offsets, z, w, turn, vertex, k, q, x, beta):
     k, q : float
         The ply and fiber wavenumbers.
     x : ndarray of complex
-        The global unknowns (axis line and helix).
+        The global unknowns (the axis' offset, slope and bow, and the helix).
     beta : ndarray of complex, shape (fibers, 2)
         Every fiber's orbit terms.
 
@@ -447,7 +447,7 @@ def orbit_schur(sums, weight):
 
     Parameters
     ----------
-    sums : ndarray of complex, shape (fibers, 22)
+    sums : ndarray of complex, shape (fibers, 32)
         :func:`orbit_sums`.
     weight : ndarray
         Every fiber's weight in the fit.
@@ -456,14 +456,14 @@ def orbit_schur(sums, weight):
     -------
     inv : ndarray of complex, shape (fibers, 2, 2)
         The inverse of every fiber's orbit Gram block (regularised by 1e-9 of its vertices).
-    inv_gd : ndarray of complex, shape (fibers, 2, 3)
+    inv_gd : ndarray of complex, shape (fibers, 2, 4)
         That inverse times the fiber's orbit-global block.
     inv_gw : ndarray of complex, shape (fibers, 2)
         That inverse times the fiber's orbit-data sums.
-    system : ndarray of complex, shape (4, 4)
+    system : ndarray of complex, shape (5, 5)
         The Schur complement of the global unknowns with the orbit-mean constraint's row and
         column (its diagonal entry without the slack).
-    rhs : ndarray of complex, shape (4,)
+    rhs : ndarray of complex, shape (5,)
         Its right-hand side.
 
     See :mod:`core.fit.orbits` for the model and its constraint.
@@ -476,12 +476,12 @@ def orbit_errors(sums, inv, inv_gd, inv_gw, x, nu):
 
     Parameters
     ----------
-    sums : ndarray of complex, shape (fibers, 22)
+    sums : ndarray of complex, shape (fibers, 32)
         :func:`orbit_sums`.
     inv, inv_gd, inv_gw : ndarray of complex
         As returned by :func:`orbit_schur`.
-    x : ndarray of complex, shape (3,)
-        The global unknowns (axis line and helix).
+    x : ndarray of complex, shape (4,)
+        The global unknowns (the axis' offset, slope and bow, and the helix).
     nu : complex
         The orbit-mean constraint's multiplier.
 
@@ -495,6 +495,18 @@ def orbit_errors(sums, inv, inv_gd, inv_gw, x, nu):
     return _orbit_errors(sums, inv, inv_gd, inv_gw, np.ascontiguousarray(x, np.complex128), complex(nu))
 
 
+# the orbit fit's per-fiber sums (:func:`_orbit_sums`): with the orbit columns g (2) and the
+# global columns d (_NG: 1, z, z^2, e^{ikz} turn), conj(g0) g1, conj(g_a) d_b (a-major),
+# conj(g_a) w, conj(d_a) d_b (a-major), conj(d_a) w, |w|^2
+_NG = 4
+_GD = 1
+_GW = _GD + 2 * _NG
+_DD = _GW + 2
+_DW = _DD + _NG * _NG
+_WW = _DW + _NG
+_SUMS = _WW + 1
+
+
 @njit(cache=True)
 def _orbit_schur(sums, weight):
     """Per fiber: the 2 x 2 orbit block's inverse and its products; summed over the fibers (weights
@@ -502,18 +514,18 @@ def _orbit_schur(sums, weight):
     of the constraint ``sum_f n_f A_f = 0`` (docs: :mod:`core.fit.orbits`)."""
     F = sums.shape[0]
     inv = np.empty((F, 2, 2), np.complex128)
-    inv_gd = np.empty((F, 2, 3), np.complex128)
+    inv_gd = np.empty((F, 2, _NG), np.complex128)
     inv_gw = np.empty((F, 2), np.complex128)
-    dd = np.zeros((3, 3), np.complex128)
-    red = np.zeros((3, 3), np.complex128)
-    dw = np.zeros(3, np.complex128)
-    red_w = np.zeros(3, np.complex128)
-    v = np.zeros(3, np.complex128)
+    dd = np.zeros((_NG, _NG), np.complex128)
+    red = np.zeros((_NG, _NG), np.complex128)
+    dw = np.zeros(_NG, np.complex128)
+    red_w = np.zeros(_NG, np.complex128)
+    v = np.zeros(_NG, np.complex128)
     c = 0.0
     gval = 0j
     for f in range(F):
         o = sums[f]
-        n = o[9].real
+        n = o[_DD].real
         ridge = 1e-9 * max(n, 1.0)
         a00 = n + ridge
         a01 = o[0]
@@ -527,31 +539,33 @@ def _orbit_schur(sums, weight):
         inv[f, 0, 1] = i01
         inv[f, 1, 0] = i10
         inv[f, 1, 1] = i11
-        for b in range(3):
-            inv_gd[f, 0, b] = i00 * o[1 + b] + i01 * o[4 + b]
-            inv_gd[f, 1, b] = i10 * o[1 + b] + i11 * o[4 + b]
-        inv_gw[f, 0] = i00 * o[7] + i01 * o[8]
-        inv_gw[f, 1] = i10 * o[7] + i11 * o[8]
+        for b in range(_NG):
+            inv_gd[f, 0, b] = i00 * o[_GD + b] + i01 * o[_GD + _NG + b]
+            inv_gd[f, 1, b] = i10 * o[_GD + b] + i11 * o[_GD + _NG + b]
+        inv_gw[f, 0] = i00 * o[_GW] + i01 * o[_GW + 1]
+        inv_gw[f, 1] = i10 * o[_GW] + i11 * o[_GW + 1]
         wf = weight[f]
-        for a in range(3):
-            dw[a] += wf * o[18 + a]
-            red_w[a] += wf * (np.conj(o[1 + a]) * inv_gw[f, 0] + np.conj(o[4 + a]) * inv_gw[f, 1])
+        for a in range(_NG):
+            ga0 = np.conj(o[_GD + a])
+            ga1 = np.conj(o[_GD + _NG + a])
+            dw[a] += wf * o[_DW + a]
+            red_w[a] += wf * (ga0 * inv_gw[f, 0] + ga1 * inv_gw[f, 1])
             v[a] += wf * n * inv_gd[f, 0, a]
-            for b in range(3):
-                dd[a, b] += wf * o[9 + 3 * a + b]
-                red[a, b] += wf * (np.conj(o[1 + a]) * inv_gd[f, 0, b] + np.conj(o[4 + a]) * inv_gd[f, 1, b])
+            for b in range(_NG):
+                dd[a, b] += wf * o[_DD + _NG * a + b]
+                red[a, b] += wf * (ga0 * inv_gd[f, 0, b] + ga1 * inv_gd[f, 1, b])
         c += wf * n * n * i00.real
         gval += wf * n * inv_gw[f, 0]
-    system = np.zeros((4, 4), np.complex128)
-    rhs = np.zeros(4, np.complex128)
-    for a in range(3):
-        for b in range(3):
+    system = np.zeros((_NG + 1, _NG + 1), np.complex128)
+    rhs = np.zeros(_NG + 1, np.complex128)
+    for a in range(_NG):
+        for b in range(_NG):
             system[a, b] = dd[a, b] - red[a, b]
-        system[a, 3] = -np.conj(v[a])
-        system[3, a] = v[a]
+        system[a, _NG] = -np.conj(v[a])
+        system[_NG, a] = v[a]
         rhs[a] = dw[a] - red_w[a]
-    system[3, 3] = c
-    rhs[3] = gval
+    system[_NG, _NG] = c
+    rhs[_NG] = gval
     return inv, inv_gd, inv_gw, system, rhs
 
 
@@ -564,24 +578,29 @@ def _orbit_errors(sums, inv, inv_gd, inv_gw, x, nu):
     per = np.empty(F)
     for f in range(F):
         o = sums[f]
-        n = o[9].real
+        n = o[_DD].real
         for a in range(2):
-            gdx = inv_gd[f, a, 0] * x[0] + inv_gd[f, a, 1] * x[1] + inv_gd[f, a, 2] * x[2]
+            gdx = 0j
+            for b in range(_NG):
+                gdx += inv_gd[f, a, b] * x[b]
             beta[f, a] = inv_gw[f, a] - gdx - inv[f, a, 0] * (n * nu)
         b0 = beta[f, 0]
         b1 = beta[f, 1]
-        e = o[21].real
-        bw = np.conj(b0) * o[7] + np.conj(b1) * o[8]
-        xw = o[18] * np.conj(x[0]) + o[19] * np.conj(x[1]) + o[20] * np.conj(x[2])
+        e = o[_WW].real
+        bw = np.conj(b0) * o[_GW] + np.conj(b1) * o[_GW + 1]
+        xw = 0j
+        gx0 = 0j
+        gx1 = 0j
+        xdx = 0j
+        for a in range(_NG):
+            xw += o[_DW + a] * np.conj(x[a])
+            gx0 += o[_GD + a] * x[a]
+            gx1 += o[_GD + _NG + a] * x[a]
+            for b in range(_NG):
+                xdx += np.conj(x[a]) * o[_DD + _NG * a + b] * x[b]
         e -= 2.0 * (bw + xw).real
         e += (np.conj(b0) * (n * b0 + o[0] * b1) + np.conj(b1) * (np.conj(o[0]) * b0 + n * b1)).real
-        gx0 = o[1] * x[0] + o[2] * x[1] + o[3] * x[2]
-        gx1 = o[4] * x[0] + o[5] * x[1] + o[6] * x[2]
         e += 2.0 * (np.conj(b0) * gx0 + np.conj(b1) * gx1).real
-        xdx = 0j
-        for a in range(3):
-            for b in range(3):
-                xdx += np.conj(x[a]) * o[9 + 3 * a + b] * x[b]
         e += xdx.real
         per[f] = e
     return beta, per
@@ -629,15 +648,16 @@ def _orbit_sums(offsets, z, w, turn, vertex, k, q):
     """The sums of :meth:`core.fit.orbits._Orbits.solve`, one fiber per task.
 
     With ``g = (e^{i(k+q)z}, e^{i(k-q)z})`` the orbit columns and ``d = (1, z,
-    e^{ikz} turn)`` the global ones, each fiber's vertex-weighted sums (weights
-    ``vertex``): column 0 ``conj(g0) g1``, 1-6 ``conj(g_a) d_b`` (a-major), 7-8
-    ``conj(g_a) w``, 9-17 ``conj(d_a) d_b``, 18-20 ``conj(d_a) w``, 21 ``|w|^2``.
-    Every product is formed from ``e^{ikz}`` and ``e^{iqz}``, two sines and
-    cosines per vertex, taken first for all vertices in one vectorised loop
-    (:func:`_cis_reduced`; :func:`_cis` if an angle may exceed its range).
+    z^2, e^{ikz} turn)`` the global ones, each fiber's vertex-weighted sums
+    (weights ``vertex``), laid out as the ``_GD`` ... ``_WW`` offsets say:
+    ``conj(g0) g1``, ``conj(g_a) d_b`` (a-major), ``conj(g_a) w``, ``conj(d_a)
+    d_b``, ``conj(d_a) w``, ``|w|^2``. Every product is formed from ``e^{ikz}``
+    and ``e^{iqz}``, two sines and cosines per vertex, taken first for all
+    vertices in one vectorised loop (:func:`_cis_reduced`; :func:`_cis` if an
+    angle may exceed its range).
     """
     n = len(offsets) - 1
-    out = np.zeros((n, 22), np.complex128)
+    out = np.zeros((n, _SUMS), np.complex128)
     V = len(z)
     eks = np.empty(V, np.complex128)
     eqs = np.empty(V, np.complex128)
@@ -653,11 +673,12 @@ def _orbit_sums(offsets, z, w, turn, vertex, k, q):
             eks[v] = _cis(k * z[v])
             eqs[v] = _cis(q * z[v])
     for f in prange(n):
-        s_gg = s_g0 = s_g0z = s_g0d = s_g1 = s_g1z = s_g1d = s_g0w = s_g1w = 0j
-        s_d = s_zd = s_dw = s_w = s_zw = 0j
-        s_m = s_z = s_zz = s_tt = s_ww = 0.0
+        s_gg = s_g0 = s_g0z = s_g0zz = s_g0d = s_g1 = s_g1z = s_g1zz = s_g1d = s_g0w = s_g1w = 0j
+        s_d = s_zd = s_zzd = s_dw = s_w = s_zw = s_zzw = 0j
+        s_m = s_z = s_zz = s_z3 = s_z4 = s_tt = s_ww = 0.0
         for v in range(offsets[f], offsets[f + 1]):
             zv = z[v]
+            zz = zv * zv
             m = vertex[v]
             ek = eks[v]
             eq = eqs[v]
@@ -665,50 +686,59 @@ def _orbit_sums(offsets, z, w, turn, vertex, k, q):
             wv = w[v]
             c0 = np.conj(ek * eq) * m  # conj(g0)
             c1 = np.conj(ek) * eq * m  # conj(g1)
-            d2 = ek * t
+            d3 = ek * t
             s_gg += np.conj(eq * eq) * m
             s_g0 += c0
             s_g0z += c0 * zv
-            s_g0d += c0 * d2
+            s_g0zz += c0 * zz
+            s_g0d += c0 * d3
             s_g1 += c1
             s_g1z += c1 * zv
-            s_g1d += c1 * d2
+            s_g1zz += c1 * zz
+            s_g1d += c1 * d3
             s_g0w += c0 * wv
             s_g1w += c1 * wv
-            md2 = m * d2
-            s_d += md2
-            s_zd += md2 * zv
-            s_dw += np.conj(md2) * wv
+            md3 = m * d3
+            s_d += md3
+            s_zd += md3 * zv
+            s_zzd += md3 * zz
+            s_dw += np.conj(md3) * wv
             s_w += m * wv
             s_zw += (m * zv) * wv
+            s_zzw += (m * zz) * wv
             s_m += m
             s_z += m * zv
-            s_zz += m * zv * zv
+            s_zz += m * zz
+            s_z3 += m * zz * zv
+            s_z4 += m * zz * zz
             s_tt += m * (t.real * t.real + t.imag * t.imag)
             s_ww += m * (wv.real * wv.real + wv.imag * wv.imag)
         o = out[f]
         o[0] = s_gg
-        o[1] = s_g0
-        o[2] = s_g0z
-        o[3] = s_g0d
-        o[4] = s_g1
-        o[5] = s_g1z
-        o[6] = s_g1d
-        o[7] = s_g0w
-        o[8] = s_g1w
-        o[9] = s_m
-        o[10] = s_z
-        o[11] = s_d
-        o[12] = s_z
-        o[13] = s_zz
-        o[14] = s_zd
-        o[15] = np.conj(s_d)
-        o[16] = np.conj(s_zd)
-        o[17] = s_tt
-        o[18] = s_w
-        o[19] = s_zw
-        o[20] = s_dw
-        o[21] = s_ww
+        o[_GD] = s_g0
+        o[_GD + 1] = s_g0z
+        o[_GD + 2] = s_g0zz
+        o[_GD + 3] = s_g0d
+        o[_GD + _NG] = s_g1
+        o[_GD + _NG + 1] = s_g1z
+        o[_GD + _NG + 2] = s_g1zz
+        o[_GD + _NG + 3] = s_g1d
+        o[_GW] = s_g0w
+        o[_GW + 1] = s_g1w
+        # conj(d_a) d_b: the real moments of 1, z, z^2 and their products with d3
+        moments = (s_m, s_z, s_zz, s_z3, s_z4)
+        with_d3 = (s_d, s_zd, s_zzd)
+        for a in range(3):
+            for b in range(3):
+                o[_DD + _NG * a + b] = moments[a + b]
+            o[_DD + _NG * a + 3] = with_d3[a]
+            o[_DD + _NG * 3 + a] = np.conj(with_d3[a])
+        o[_DD + _NG * 3 + 3] = s_tt
+        o[_DW] = s_w
+        o[_DW + 1] = s_zw
+        o[_DW + 2] = s_zzw
+        o[_DW + 3] = s_dw
+        o[_WW] = s_ww
     return out
 
 
@@ -716,7 +746,7 @@ def _orbit_sums(offsets, z, w, turn, vertex, k, q):
 def _orbit_residual(offsets, z, w, turn, vertex, k, q, x, beta):
     """``|w - model|`` at every vertex and its ``vertex``-weighted sum of squares per fiber.
 
-    The model is ``x0 + x1 z + x2 e^{ikz} turn + beta_f0 e^{i(k+q)z} + beta_f1 e^{i(k-q)z}``.
+    The model is ``x0 + x1 z + x2 z^2 + x3 e^{ikz} turn + beta_f0 e^{i(k+q)z} + beta_f1 e^{i(k-q)z}``.
     """
     n = len(offsets) - 1
     res = np.empty(len(z))
@@ -725,7 +755,7 @@ def _orbit_residual(offsets, z, w, turn, vertex, k, q, x, beta):
         acc = 0.0
         for v in range(offsets[f], offsets[f + 1]):
             zv = z[v]
-            model = (x[0] + x[1] * zv + x[2] * (_cis(k * zv) * turn[v])
+            model = (x[0] + x[1] * zv + x[2] * (zv * zv) + x[3] * (_cis(k * zv) * turn[v])
                      + beta[f, 0] * _cis((k + q) * zv) + beta[f, 1] * _cis((k - q) * zv))
             e = abs(w[v] - model)
             res[v] = e

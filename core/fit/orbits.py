@@ -12,21 +12,39 @@ off by that much.
 Each fiber, though, circles its own ply centre. In complex notation
 ``w = x + i y`` (axis frame), a fiber of ply ``j`` without migration is
 
-    w(z) = a0 + a1 z + H e^{i(k z + 2 pi j / K)} + e^{i k z} (A e^{i q z} + B e^{-i q z}),
+    w(z) = a0 + a1 z + a2 z^2 + H e^{i(k z + 2 pi j / K)} + e^{i k z} (A e^{i q z} + B e^{-i q z}),
 
-the axis line ``a0 + a1 z``, the helix of Eq. 4 (``H = rho e^{i theta_1}``,
+the yarn's axis ``a0 + a1 z + a2 z^2``, the helix of Eq. 4 (``H = rho e^{i theta_1}``,
 ``k = 2 pi / alpha_ply``) and the fiber's elliptical orbit turning with the
 fiber twist ``q = 2 pi / alpha`` inside its ply (``A``, ``B`` per fiber:
 the sum of a co- and a counter-rotating circle is any ellipse, Eq. 2 with
 the e_X, e_Y roll). For fixed ``(k, q)`` this is linear; the per-fiber
 ``A, B`` are eliminated fiber by fiber (a 2 x 2 block each) and the
-remaining three global unknowns solved from the Schur complement, so one
+remaining four global unknowns solved from the Schur complement, so one
 evaluation costs one pass over the vertices (:func:`core.fit.kernels.orbit_sums`,
 fiber by fiber on every core: the squared error too follows from the Gram
 sums); ``(k, q)`` is found by
 Nelder-Mead on the remaining squared error. Migration (Eq. 3) adds terms
 at ``k + (1 +- s) q`` the model leaves in the residual; they average out
 over fibers with random migration phases.
+
+The axis' bow ``a2`` is a bent yarn's (a gentle arc of radius ``R`` has
+``|a2| = 1 / 2R``): the centreline straightens only bows that stand clear
+of the slab centroids' scatter (:mod:`core.fit.centreline`), and a smaller
+one, left out of the model, is not small in its effect. Where the fiber
+twist undoes the ply twist (``k + q`` small) every fiber's co-rotating term
+``A e^{i(k+q)z}`` curves by ``-(k+q)^2 z^2 A / 2``, and the fit bends the
+orbits of all fibers alike to follow the bow, moving ``a0`` by ``-A`` to
+make up for it: a 1 cm four-ply yarn bent to a 12.5 cm radius (a bow of
+0.01 cm, a quarter of e_X) had its axis put 0.11 cm off, 2.7 times the
+distance of a ply centre from the axis, and its ellipse came out 3.7 times
+too large; bent to 25 cm, 2.2 times. With the bow in the model its
+curvature is the bow's, and the mean orbit term goes back to the soft
+constraint below. That constraint then places ``a0`` alone where ``k + q``
+is small, a little less surely than the curvature did, so the bow is kept
+only where it stands clear of its own error (:func:`_bow_stands_clear`,
+tried once the first round, with a straight axis, has left the strays
+out); otherwise the axis stays a line.
 
 When ``k + q`` is small the co-rotating orbit term of every fiber is
 nearly constant, and the axis offset ``a0`` can hardly be told from it.
@@ -41,7 +59,7 @@ the sample already pins the axis to a hundredth of a ply radius).
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.optimize import minimize
@@ -53,6 +71,9 @@ from core.fit.plies import PlyHelix
 from core.fit.untie import untie, z_extent
 
 __all__ = ["fit_orbits"]
+
+_CLEAR = 4.0   # the bow is kept where it stands this many standard errors clear of zero
+_SPLITS = 4    # random halves of the fibers the bow's standard error is measured on
 
 
 class _Orbits:
@@ -72,8 +93,8 @@ class _Orbits:
         return np.bincount(self.seg, self.vertex, self.n)
 
     def solve(self, k: float, q: float, weight: np.ndarray, slack: float,
-              residual: bool = False) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
-        """(squared error, global unknowns (a0, a1, H), per-fiber squared error, per-fiber A) at (k, q).
+              residual: bool = False, bow: bool = True) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+        """(squared error, global unknowns (a0, a1, a2, H), per-fiber squared error, per-fiber A) at (k, q).
 
         ``slack`` softens the constraint on the mean orbit term (module notes):
         0 enforces it, larger values trust the data more. The errors come from
@@ -83,11 +104,16 @@ class _Orbits:
         """
         sums = kernels.orbit_sums(self.offsets, self.z, self.w, self.turn, self.vertex, k, q)
         # the per-fiber 2 x 2 blocks eliminated; the constraint sum_f n_f A_f = 0 (A_f the first
-        # per-fiber unknown) by a Lagrange multiplier, in the fourth row and column
+        # per-fiber unknown) by a Lagrange multiplier, in the last row and column
         inv, inv_gd, inv_gw, system, rhs = kernels.orbit_schur(sums, weight)
-        system[3, 3] += slack
-        sol = np.linalg.solve(system, rhs)
-        x, nu = sol[:3], sol[3]
+        system[-1, -1] += slack
+        if bow:
+            sol = np.linalg.solve(system, rhs)
+        else:  # the axis a straight line: the bow's row and column left out
+            keep = np.array([0, 1, 3, 4])
+            sol = np.zeros(5, complex)
+            sol[keep] = np.linalg.solve(system[np.ix_(keep, keep)], rhs[keep])
+        x, nu = sol[:-1], sol[-1]
         beta, per_fiber = kernels.orbit_errors(sums, inv, inv_gd, inv_gw, x, nu)
         if residual:
             self.residual, per_fiber = kernels.orbit_residual(
@@ -121,7 +147,7 @@ def fit_orbits(fibers: Curves, ply: np.ndarray, helix: PlyHelix, rounds: int = 2
     Returns
     -------
     PlyHelix
-        The refitted helix, with its axis line. Where the fibers cannot carry
+        The refitted helix, with its axis. Where the fibers cannot carry
         the fit (too few, untwisted, a singular system, or a result that moves
         rho by half or turns the twist round) ``helix`` as it came.
     """
@@ -136,6 +162,69 @@ def fit_orbits(fibers: Curves, ply: np.ndarray, helix: PlyHelix, rounds: int = 2
     return refined
 
 
+@dataclass
+class _Round:
+    """The state the orbit fit's rounds carry: (k, q), the fibers' weights, the orbit terms'
+    mean squared amplitude, the residual per vertex, the axis model and the last solution."""
+
+    kq: np.ndarray
+    weight: np.ndarray
+    amplitude: float
+    noise: float = 0.0
+    bow: bool = False
+    x: np.ndarray | None = None
+
+    def slack(self, orbits: _Orbits) -> float:
+        """The soft constraint's slack (module notes): the prior against the residual per vertex."""
+        fibers_used = max(float(self.weight.sum()), 1.0)
+        vertices = float(np.sum(self.weight * orbits.kept()))
+        return self.amplitude * vertices ** 2 / (self.noise * fibers_used)
+
+    def run(self, orbits: _Orbits, outlier: float, plies: int) -> bool:
+        """One round: (k, q) by Nelder-Mead, then the strays left out; False when too few fibers
+        remain for another."""
+        kq, weight, bow = self.kq, self.weight, self.bow
+        slack = self.slack(orbits)
+        scale = np.abs(kq) * 0.02 + 1e-6
+        res = minimize(lambda p: orbits.solve(p[0], p[1], weight, slack, bow=bow)[0], kq,
+                       method="Nelder-Mead",
+                       options={"initial_simplex": [kq, kq + [scale[0], 0.0], kq + [0.0, scale[1]]],
+                                "xatol": 1e-4 * abs(kq[0]), "fatol": 1e-10, "maxiter": 200})
+        self.kq = res.x
+        _, self.x, per_fiber, orbit = orbits.solve(res.x[0], res.x[1], weight, slack, residual=True, bow=bow)
+        mse = per_fiber / np.maximum(orbits.kept(), 1)
+        on = weight > 0
+        vertices = float(np.sum(weight * orbits.kept()))
+        self.noise = max(float(np.sum(per_fiber[on]) / vertices), 1e-12 * self.amplitude)
+        self.amplitude = float(np.mean(np.abs(orbit[on]) ** 2))
+        self.weight = weight * (mse <= outlier ** 2 * np.median(mse[on]))
+        used = self.weight[orbits.seg] > 0
+        orbits.vertex = (orbits.residual <= outlier * np.median(orbits.residual[used])).astype(np.float64)
+        return self.weight.sum() >= 3 * plies
+
+
+def _bow_stands_clear(orbits: _Orbits, kq: np.ndarray, weight: np.ndarray, slack: float) -> bool:
+    """Whether the bow fitted at ``kq`` stands :data:`_CLEAR` standard errors clear of zero.
+
+    The standard error is measured, not modelled: the residuals of a fiber
+    are correlated along it (migration, a tracker's wander), so the bow is
+    fitted on :data:`_SPLITS` pairs of random halves of the fibers, and half
+    the RMS difference of each pair's two bows is the error of the whole
+    fibers' bow. On 1 cm samples, after the first round, the bows of six
+    straight random yarns stood 0.7-1.5 errors clear (external case 2:
+    2.1-2.2), those of three yarns bent to a 50 cm radius (a bow of 0.0025
+    cm at the ends, 0.06-0.08 b) 3.9-6.7, to 25 cm 7.7-13.
+    """
+    rng = np.random.default_rng(0)
+    diffs = []
+    for _ in range(_SPLITS):
+        half = rng.random(orbits.n) < 0.5
+        a, b = (orbits.solve(kq[0], kq[1], weight * part, 0.5 * slack)[1][2] for part in (half, ~half))
+        diffs.append(abs(a - b))
+    error = 0.5 * float(np.sqrt(np.mean(np.square(diffs))))
+    return abs(orbits.solve(kq[0], kq[1], weight, slack)[1][2]) > _CLEAR * error
+
+
 def _refit(fibers: Curves, ply: np.ndarray, helix: PlyHelix, rounds: int, outlier: float) -> PlyHelix | None:
     ply = np.asarray(ply)
     turn = abs(2.0 * np.pi / helix.wavenumber) if helix.wavenumber else np.inf
@@ -148,30 +237,19 @@ def _refit(fibers: Curves, ply: np.ndarray, helix: PlyHelix, rounds: int, outlie
     if q0 == 0.0:
         return None
     orbits = _Orbits(curves, ply[use], helix.plies)
-    weight = twisting.astype(np.float64)
-    kq = np.array([helix.wavenumber, q0])
-    amplitude = float(np.median(np.sum(local[:, :2] ** 2, axis=1)))
-    noise = 0.01 * amplitude
-    for _ in range(rounds):
-        fibers_used = max(float(weight.sum()), 1.0)
-        vertices = float(np.sum(weight * orbits.kept()))
-        slack = amplitude * vertices ** 2 / (noise * fibers_used)
-        scale = np.abs(kq) * 0.02 + 1e-6
-        res = minimize(lambda p, w=weight, c=slack: orbits.solve(p[0], p[1], w, c)[0], kq,
-                       method="Nelder-Mead",
-                       options={"initial_simplex": [kq, kq + [scale[0], 0.0], kq + [0.0, scale[1]]],
-                                "xatol": 1e-4 * abs(kq[0]), "fatol": 1e-10, "maxiter": 200})
-        kq = res.x
-        _, x, per_fiber, orbit = orbits.solve(kq[0], kq[1], weight, slack, residual=True)
-        mse = per_fiber / np.maximum(orbits.kept(), 1)
-        on = weight > 0
-        noise = max(float(np.sum(per_fiber[on]) / vertices), 1e-12 * amplitude)
-        amplitude = float(np.mean(np.abs(orbit[on]) ** 2))
-        weight = weight * (mse <= outlier ** 2 * np.median(mse[on]))
-        used = weight[orbits.seg] > 0
-        orbits.vertex = (orbits.residual <= outlier * np.median(orbits.residual[used])).astype(np.float64)
-        if weight.sum() < 3 * helix.plies:
-            break
-    a0, a1, H = x
+    first = twisting.astype(np.float64)
+    fit = _Round(np.array([helix.wavenumber, q0]), first, float(np.median(np.sum(local[:, :2] ** 2, axis=1))))
+    fit.noise = 0.01 * fit.amplitude
+    ok, more = fit.run(orbits, outlier, helix.plies), rounds - 1
+    if ok and more and _bow_stands_clear(orbits, fit.kq, fit.weight, fit.slack(orbits)):
+        # a bent yarn: its strays are those of the bowed axis, so the rounds start again with it
+        fit = _Round(fit.kq, first, fit.amplitude, fit.noise, bow=True)
+        orbits.vertex = np.ones(len(orbits.z))
+        more = rounds
+    while ok and more:
+        ok, more = fit.run(orbits, outlier, helix.plies), more - 1
+    x, kq = fit.x, fit.kq
+    a0, a1, a2, H = x
+    axis = (a0.real, a0.imag, a1.real, a1.imag, a2.real, a2.imag)
     return replace(helix, radius=float(abs(H)), wavenumber=float(kq[0]), phase=float(np.angle(H)),
-                   axis=(float(a0.real), float(a0.imag), float(a1.real), float(a1.imag)))
+                   axis=tuple(float(v) for v in axis))

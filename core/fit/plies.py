@@ -34,17 +34,18 @@ __all__ = ["PlyHelix", "fit_ply_helix", "estimate_ply_count", "estimate_ply_cent
 
 @dataclass(frozen=True)
 class PlyHelix:
-    """The fitted ply-centre helix family of Eq. 4/5, about a straight axis line.
+    """The fitted ply-centre helix family of Eq. 4/5, about the yarn's axis.
 
     ``radius`` is rho, the distance of a ply centre from the axis (R_ply = 2 rho);
     ``wavenumber`` is ``k = 2 pi / alpha_ply`` in radians per unit length;
     ``phase`` is theta_1; ``residual`` the RMS distance between the fitted and
     the tracked centres (Eq. 5's error, as a length). ``axis`` is
-    ``(x0, y0, dx, dy)``: the yarn axis passes through ``(x0 + dx z, y0 + dy z)``
-    in the frame of :mod:`core.fit.axis`, whose own line (through slab
-    centroids of every curve) is off by what hairs, loops and the random
-    positions of a few hundred fibers pull it; a shift of a tenth of a ply
-    radius would move every fiber's base radius by as much.
+    ``(x0, y0, dx, dy, bx, by)``: the yarn axis passes through ``(x0 + dx z +
+    bx z^2, y0 + dy z + by z^2)`` in the frame of :mod:`core.fit.axis`, whose
+    own line (through slab centroids of every curve) is off by what hairs,
+    loops and the random positions of a few hundred fibers pull it, and which
+    a bent yarn leaves by its bow (:mod:`core.fit.orbits`); a shift of a tenth
+    of a ply radius would move every fiber's base radius by as much.
     """
 
     plies: int
@@ -52,7 +53,7 @@ class PlyHelix:
     wavenumber: float
     phase: float
     residual: float = 0.0
-    axis: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    axis: tuple[float, float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
     @property
     def ply_radius(self) -> float:
@@ -91,14 +92,14 @@ class PlyHelix:
         Returns
         -------
         ndarray, shape ``z.shape + (2,)``
-            The fitted axis line's points.
+            The fitted axis' points.
         """
-        x0, y0, dx, dy = self.axis
+        x0, y0, dx, dy, bx, by = self.axis
         z = np.asarray(z, dtype=np.float64)
-        return np.stack([x0 + dx * z, y0 + dy * z], axis=-1)
+        return np.stack([x0 + (dx + bx * z) * z, y0 + (dy + by * z) * z], axis=-1)
 
     def centered(self, points: np.ndarray) -> np.ndarray:
-        """Axis-frame ``points`` with (x, y) measured from the fitted axis line.
+        """Axis-frame ``points`` with (x, y) measured from the fitted axis.
 
         Parameters
         ----------
@@ -108,14 +109,14 @@ class PlyHelix:
         Returns
         -------
         ndarray, shape (n, 3)
-            A copy with the axis line's (x, y) at each z subtracted.
+            A copy with the axis' (x, y) at each z subtracted.
         """
         out = np.array(points, dtype=np.float64)
         out[:, :2] -= self.axis_at(out[:, 2])
         return out
 
     def centers(self, z: np.ndarray, ply: np.ndarray | int) -> np.ndarray:
-        """(x, y) of ply ``ply``'s centre at heights ``z`` (Eq. 4 about the fitted axis line).
+        """(x, y) of ply ``ply``'s centre at heights ``z`` (Eq. 4 about the fitted axis).
 
         Parameters
         ----------
@@ -551,7 +552,9 @@ def fit_ply_helix(centers: Curves, plies: int, wavenumber_guess: float | None = 
 
     The curves may be in any order and direction and shorter than the yarn;
     each is matched to the ply index its phase in the turning frame implies.
-    The integral over z is a trapezoid sum over each curve's vertices.
+    The integral over z is a trapezoid sum over each curve's vertices. The
+    helix turns about a straight axis line fitted with it (the orbit fit,
+    :mod:`core.fit.orbits`, adds a bent yarn's bow where it is clear).
 
     Parameters
     ----------
@@ -569,7 +572,7 @@ def fit_ply_helix(centers: Curves, plies: int, wavenumber_guess: float | None = 
     Returns
     -------
     PlyHelix
-        rho, k, theta_1 and the RMS distance between fitted and given centres.
+        rho, k, theta_1, the axis and the RMS distance between fitted and given centres.
 
     Raises
     ------
@@ -619,4 +622,4 @@ def fit_ply_helix(centers: Curves, plies: int, wavenumber_guess: float | None = 
         raise FitError("the ply-centre fit (Eq. 5) did not converge")
     rms = float(np.sqrt(np.sum(sol.fun ** 2) / np.sum(w ** 2)))
     return PlyHelix(plies, float(rho), float(k), float(np.angle(np.exp(1j * th))), rms,
-                    tuple(float(v) for v in sol.x[3:]))
+                    (*(float(v) for v in sol.x[3:]), 0.0, 0.0))

@@ -18,9 +18,9 @@ from core.fit import migration
 
 
 def orbit_model_columns(z: np.ndarray, turn: np.ndarray, k: float, q: float) -> tuple[np.ndarray, np.ndarray]:
-    """The orbit model's global columns ``(1, z, e^{ikz} turn)`` and per-fiber columns
+    """The orbit model's global columns ``(1, z, z^2, e^{ikz} turn)`` and per-fiber columns
     ``(e^{i(k+q)z}, e^{i(k-q)z})`` at every vertex."""
-    d = np.column_stack([np.ones_like(z), z, np.exp(1j * k * z) * turn]).astype(complex)
+    d = np.column_stack([np.ones_like(z), z, z * z, np.exp(1j * k * z) * turn]).astype(complex)
     g = np.column_stack([np.exp(1j * (k + q) * z), np.exp(1j * (k - q) * z)])
     return d, g
 
@@ -32,32 +32,33 @@ def orbit_fit(offsets: np.ndarray, z: np.ndarray, w: np.ndarray, turn: np.ndarra
     Minimises ``sum_f weight_f sum_v vertex_v |w_v - d_v x - g_v beta_f|^2`` plus
     ``|sum_f weight_f n_f beta_f0|^2 / slack`` (the soft constraint on the mean
     orbit term, ``n_f`` a fiber's vertex weight) plus the kernels' ridge
-    ``weight_f ridge max(n_f, 1) |beta_f|^2``, over the global ``x`` (3) and
+    ``weight_f ridge max(n_f, 1) |beta_f|^2``, over the global ``x`` (4) and
     every fiber's ``beta_f`` (2) at once.
 
     Returns
     -------
-    x : ndarray (3,), beta : ndarray (fibers, 2), per_fiber : ndarray
+    x : ndarray (4,), beta : ndarray (fibers, 2), per_fiber : ndarray
         The unknowns and every fiber's ``sum_v vertex_v |w_v - model_v|^2``.
     """
     F = len(offsets) - 1
     seg = np.repeat(np.arange(F), np.diff(offsets))
     d, g = orbit_model_columns(z, turn, k, q)
     n = np.bincount(seg, vertex, F)
-    rows = np.zeros((len(z) + 2 * F + 1, 3 + 2 * F), complex)
+    G = d.shape[1]
+    rows = np.zeros((len(z) + 2 * F + 1, G + 2 * F), complex)
     rhs = np.zeros(len(z) + 2 * F + 1, complex)
     scale = np.sqrt(weight[seg] * vertex)
     V = len(z)
-    rows[:V, :3] = scale[:, None] * d
+    rows[:V, :G] = scale[:, None] * d
     for c in range(2):
-        rows[np.arange(V), 3 + 2 * seg + c] = scale * g[:, c]
+        rows[np.arange(V), G + 2 * seg + c] = scale * g[:, c]
     rhs[:V] = scale * w
     for f in range(F):
         for c in range(2):
-            rows[V + 2 * f + c, 3 + 2 * f + c] = np.sqrt(weight[f] * ridge * max(n[f], 1.0))
-    rows[-1, 3 + 2 * np.arange(F)] = weight * n / np.sqrt(slack)
+            rows[V + 2 * f + c, G + 2 * f + c] = np.sqrt(weight[f] * ridge * max(n[f], 1.0))
+    rows[-1, G + 2 * np.arange(F)] = weight * n / np.sqrt(slack)
     sol = np.linalg.lstsq(rows, rhs, rcond=None)[0]
-    x, beta = sol[:3], sol[3:].reshape(F, 2)
+    x, beta = sol[:G], sol[G:].reshape(F, 2)
     model = d @ x + np.sum(g * beta[seg], axis=1)
     per_fiber = np.bincount(seg, vertex * np.abs(w - model) ** 2, F)
     return x, beta, per_fiber

@@ -19,7 +19,7 @@ from tests.fit import naive
 
 
 def _orbit_fibers(seed: int, plies: int = 3, fibers: int = 12):
-    """Fibers of the orbit model (axis line, ply helix, each fiber's ellipse) with noise."""
+    """Fibers of the orbit model (a bowed axis, ply helix, each fiber's ellipse) with noise."""
     g = np.random.default_rng(seed)
     counts = g.integers(20, 60, fibers)
     offsets = np.concatenate([[0], np.cumsum(counts)])
@@ -27,7 +27,7 @@ def _orbit_fibers(seed: int, plies: int = 3, fibers: int = 12):
     z = np.concatenate([np.sort(g.uniform(-1, 1, c)) for c in counts])
     seg = np.repeat(np.arange(fibers), counts)
     turn = np.exp(2j * np.pi * (seg % plies) / plies)
-    x = np.array([0.01 + 0.02j, 0.003 - 0.001j, 0.03 * np.exp(0.4j)])
+    x = np.array([0.01 + 0.02j, 0.003 - 0.001j, 0.004 + 0.002j, 0.03 * np.exp(0.4j)])
     beta = 0.01 * (g.normal(size=(fibers, 2)) + 1j * g.normal(size=(fibers, 2)))
     d, gg = naive.orbit_model_columns(z, turn, k, q)
     w = d @ x + np.sum(gg * beta[seg], axis=1) + 5e-4 * (g.normal(size=len(z)) + 1j * g.normal(size=len(z)))
@@ -39,10 +39,10 @@ def _kernel_orbit_fit(offsets, z, w, turn, vertex, k, q, weight, slack):
     """The kernels composed as core.fit.orbits._Orbits.solve composes them."""
     sums = kernels.orbit_sums(offsets, z, w, turn, vertex, k, q)
     inv, inv_gd, inv_gw, system, rhs = kernels.orbit_schur(sums, weight)
-    system[3, 3] += slack
+    system[-1, -1] += slack
     sol = np.linalg.solve(system, rhs)
-    beta, per_fiber = kernels.orbit_errors(sums, inv, inv_gd, inv_gw, sol[:3], sol[3])
-    return sol[:3], beta, per_fiber
+    beta, per_fiber = kernels.orbit_errors(sums, inv, inv_gd, inv_gw, sol[:-1], sol[-1])
+    return sol[:-1], beta, per_fiber
 
 
 @pytest.mark.parametrize("slack", [1e-6, 1.0, 1e6])

@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 from core.fit.axis import fit_axis, to_axis_frame
+from core.fit.degrade import bend
 from core.fit.orbits import fit_orbits
 from core.fit.plies import estimate_ply_centers
 from core.generate import generate
@@ -34,8 +35,8 @@ def _true_axis(axis, z: np.ndarray) -> np.ndarray:
     return ends[0, :2] + t[:, None] * (ends[1, :2] - ends[0, :2])
 
 
-def _fit(params, seed):
-    fibers = generate(params, Sample(length=1.0), seed=seed)
+def _fit(params, seed, bend_radius=np.inf):
+    fibers = bend(generate(params, Sample(length=1.0), seed=seed), bend_radius)
     axis = fit_axis(fibers)
     local = to_axis_frame(fibers, axis)
     _, ply, helix = estimate_ply_centers(local, axis.length, params.plies)
@@ -81,3 +82,31 @@ def test_too_few_fibers_leave_the_helix_as_it_came() -> None:
     _, ply, helix = estimate_ply_centers(local, axis.length, params.plies)
     few = np.arange(5)
     assert fit_orbits(local.select(few), ply[few], helix) == helix
+
+
+@pytest.mark.parametrize(("seed", "plies"), [(6, 4), (1, 3), (3, None)])
+def test_a_gentle_bend_is_the_axis_bow(seed, plies) -> None:
+    # 1 cm bent to a 25 cm radius: a bow of 1 / 2R = 0.02 per cm^2, 0.005 cm at the ends (0.12-0.17
+    # b), under what the centreline takes (core.fit.centreline). Left out of the orbit model, the
+    # bow was taken up by every fiber's slowly turning orbit term and the axis moved off: on seed 6
+    # (k + q = 0.6 per cm) by 0.019 cm, 0.6 b, which doubled the ellipse
+    params = random_params(seed, plies)
+    axis, _, orbits = _fit(params, seed, bend_radius=25.0)
+    bow = np.hypot(*orbits.axis[4:])
+    # the bow's error, measured on halves of the fibers, is 0.0012-0.0017 per cm^2 here
+    assert abs(bow / 0.02 - 1) < 0.15, f"bow {bow:.4f}"
+    b = params.balanced_radius
+    z = np.linspace(-0.45, 0.45, 10)
+    # the arc through the world origin, in the axis frame: the chord's line plus the bow
+    world = np.stack([(1 - np.cos(z / 25.0)) * 25.0, np.zeros_like(z), 25.0 * np.sin(z / 25.0)], axis=1)
+    truth = axis.to_frame(world)
+    off = np.hypot(*(orbits.axis_at(truth[:, 2]) - truth[:, :2]).T).max() / b
+    assert off < 0.07, f"axis off by {off:.3f} b"
+    assert abs(orbits.ply_radius / params.ply_radius - 1) < 0.01
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3, 16])
+def test_a_straight_yarn_keeps_a_straight_axis(seed) -> None:
+    # the bow a straight yarn's fibers show stands 0.8-2.6 of its error clear of zero: not taken
+    _, _, orbits = _fit(random_params(seed, 3 if seed == 1 else None), seed)
+    assert orbits.axis[4:] == (0.0, 0.0)

@@ -45,6 +45,11 @@ CASES = [
     ("bent", random_params(1), 2.0, 1, replace(BASE, bend_radius=12.0, bend_azimuth=0.7), False, set()),
     ("bent tracked", random_params(2), 2.0, 2, replace(BASE, bend_radius=15.0, bend_azimuth=2.0), True,
      set()),
+    # 1 cm bent to 12.5 cm: a bow of 0.01 cm (0.25 e_X), under what the centreline takes; the orbit
+    # fit's axis bows with it (core.fit.orbits). Before, with the fiber twist nearly undoing the ply
+    # twist (k + q = 0.6 per cm), the fibers' orbits took the bow up: e_X +117 %, e_Y +177 %, rho_loop -66 %
+    ("gently bent", random_params(6, plies=4), 1.0, 6, replace(BASE, bend_radius=12.5, bend_azimuth=5.3),
+     False, set()),
     # m from the fibers followed across the gaps, less what the following adds and loses on the
     # fitted yarn regenerated as damaged and as lost as the scan (docs/fitting.md, "lost material"):
     # 60 against 63 (the length's count: 46), rho_loop 0.85 of the truth. Tracked, m 63 against 73

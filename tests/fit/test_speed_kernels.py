@@ -58,7 +58,7 @@ def test_orbit_sums_are_the_fibers_gram_sums(k: float, q: float):
     sums = kernels.orbit_sums(curves.offsets, z, wc, turn, vertex, k, q)
     ek, eq = np.exp(1j * k * z), np.exp(1j * q * z)  # the products of the model's two turns
     g = [ek * eq, ek * np.conj(eq)]
-    d = [np.ones_like(z), z, ek * turn]
+    d = [np.ones_like(z), z, z * z, ek * turn]
     cols = ([np.conj(g[0]) * g[1]] + [np.conj(a) * b for a in g for b in d] + [np.conj(a) * wc for a in g]
             + [np.conj(a) * b for a in d for b in d] + [np.conj(a) * wc for a in d] + [np.abs(wc) ** 2])
     seg = curves.segment_ids()
