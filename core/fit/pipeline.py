@@ -268,6 +268,22 @@ def ply_stage(state: FitState, step: Step) -> None:
 
 # -- untie ---------------------------------------------------------------------------------
 
+def _steady(refit: PlyHelix, helix: PlyHelix, most: float = 0.25) -> bool:
+    """Whether ``refit`` keeps the ply radius of ``helix`` within ``most`` (relative).
+
+    The untie stage's reassignment in the ellipse's metric moves a few fibers to their
+    neighbouring ply, and the orbit fit on them then moves R_ply by under 0.1 % (the six
+    external cases, fourteen family yarns): R_ply is set by where the fibers lie across the
+    yarn. Where plies overlap heavily on a sample under a ply turn long the fit can instead fall
+    into another minimum: a 0.4 cm view of a K 5 yarn with e_X as large as the ply-centre
+    distance went from R_ply 0.088 to 0.049 cm (and alpha_ply from 0.43 to 0.59 cm), and no fiber wound
+    with its ply after that (refused). Such a refit is not taken. alpha_ply alone may move
+    further: on a sample under half a ply turn it is known only roughly, and the refit moved it
+    13 % towards the truth on a 0.16 cm view.
+    """
+    return abs(refit.radius / helix.radius - 1.0) <= most
+
+
 def untie_stage(state: FitState, step: Step) -> None:
     """Stage ``untie``: every ply moved onto the z axis, and its elliptical cross-section (Sec. 4.2).
 
@@ -284,8 +300,10 @@ def untie_stage(state: FitState, step: Step) -> None:
         cloud = []
         for p in prepared:
             if rnd:
-                p.ply = reassign_plies(p.fibers, p.helix, ex0, ey0)
-                p.helix = fit_orbits(p.fibers, p.ply, p.helix)
+                ply = reassign_plies(p.fibers, p.helix, ex0, ey0)
+                helix = fit_orbits(p.fibers, ply, p.helix)
+                if _steady(helix, p.helix):
+                    p.ply, p.helix = ply, helix
             p.untied = untie(p.fibers, p.helix, p.ply, p.axis.length)
             half = 0.5 * p.axis.length
             pts, _ = plane_crossings(p.untied.curves, -half, half, state.options.planes)

@@ -17,10 +17,10 @@ from dataclasses import replace
 import pytest
 
 from core.fit import FitOptions, MeasuredSample, fit_yarn
-from core.fit.degrade import Damage
+from core.fit.degrade import Damage, short_scan_damage
 from core.generate import generate
 from core.model import Sample, YarnParams
-from tests.fit.acceptance import Yardstick, assert_accepted
+from tests.fit.acceptance import Yardstick, assert_accepted, misses
 from tests.fit.random_yarns import family_yarn, random_params
 
 BASE = Damage()
@@ -79,3 +79,18 @@ CASES = [
 def test_scan_fit(name, truth, length, seed, damage, tracked, gaps) -> None:
     result, ref = fit_case(truth, length, seed, damage, tracked)
     assert_accepted(result.params, ref, gaps)
+
+
+def test_a_short_view_of_overlapping_plies_keeps_its_ply_helix() -> None:
+    # a micro-CT view (core.fit.degrade.short_scan_damage(43)): 0.40 cm, under a ply turn, of a
+    # K 5 yarn of 37 fibers per ply whose e_X is as large as the ply-centre distance, traced in
+    # pieces of 0.043 cm. The untie stage's refit after the reassignment in the ellipse's metric
+    # fell into another minimum (alpha_ply 0.59 cm against 0.42, R_ply 0.049 against 0.087) and no
+    # fiber wound with its ply after it: the fit was refused. The ply helix and the ellipse must
+    # hold now; m, the flyaways and R_min, from 0.04 cm traces of such a view, are the known gaps
+    # of docs/fit-robustness.md ("Short traces")
+    length, damage = short_scan_damage(43)
+    result, ref = fit_case(random_params(43, plies=5), length, 43, damage)
+    held = {"plies", "ply_radius", "ply_pitch", "fiber_pitch", "ellipse_x", "ellipse_y"}
+    missed = misses(result.params, ref)
+    assert not held & set(missed), missed
