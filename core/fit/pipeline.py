@@ -274,12 +274,12 @@ def _steady(refit: PlyHelix, helix: PlyHelix, most: float = 0.25) -> bool:
     The untie stage's reassignment in the ellipse's metric moves a few fibers to their
     neighbouring ply, and the orbit fit on them then moves R_ply by under 0.1 % (the six
     external cases, fourteen family yarns): R_ply is set by where the fibers lie across the
-    yarn. Where plies overlap heavily on a sample under a ply turn long the fit can instead fall
-    into another minimum: a 0.4 cm view of a K 5 yarn with e_X as large as the ply-centre
-    distance went from R_ply 0.088 to 0.049 cm (and alpha_ply from 0.43 to 0.59 cm), and no fiber wound
-    with its ply after that (refused). Such a refit is not taken. alpha_ply alone may move
-    further: on a sample under half a ply turn it is known only roughly, and the refit moved it
-    13 % towards the truth on a 0.16 cm view.
+    yarn. Where plies overlap heavily on a sample under a ply turn long the fit can instead
+    fall into another minimum: a 0.4 cm view of a K 5 yarn with e_X as large as the
+    ply-centre distance went from R_ply 0.088 to 0.049 cm (and alpha_ply from 0.43 to 0.59
+    cm), and no fiber wound with its ply after that (refused). Such a refit is not taken.
+    alpha_ply alone may move further: on a sample under half a ply turn it is known only
+    roughly, and the refit moved it 13 % towards the truth on a 0.16 cm view.
     """
     return abs(refit.radius / helix.radius - 1.0) <= most
 
