@@ -42,9 +42,9 @@ too large; bent to 25 cm, 2.2 times. With the bow in the model its
 curvature is the bow's, and the mean orbit term goes back to the soft
 constraint below. That constraint then places ``a0`` alone where ``k + q``
 is small, a little less surely than the curvature did, so the bow is kept
-only where it stands clear of its own error (:func:`_bow_stands_clear`,
-tried once the first round, with a straight axis, has left the strays
-out); otherwise the axis stays a line.
+only on a sample of a ply turn or more and where it stands clear of its
+own error (:func:`_bow_stands_clear`, tried once the first round, with a
+straight axis, has left the strays out); otherwise the axis stays a line.
 
 When ``k + q`` is small the co-rotating orbit term of every fiber is
 nearly constant, and the axis offset ``a0`` can hardly be told from it.
@@ -204,7 +204,12 @@ class _Round:
 
 
 def _bow_stands_clear(orbits: _Orbits, kq: np.ndarray, weight: np.ndarray, slack: float) -> bool:
-    """Whether the bow fitted at ``kq`` stands :data:`_CLEAR` standard errors clear of zero.
+    """Whether the bow fitted at ``kq`` stands :data:`_CLEAR` standard errors clear of zero, on a
+    sample a ply turn long or longer.
+
+    Over less than a turn the helix term ``H e^{ikz}`` is itself nearly a polynomial in z, whose
+    ``-k^2 z^2 H / 2`` the bow can take: on two straight views of 0.16 and 0.45 cm (0.4 and 0.9
+    of a ply turn) a bow of a 13 cm radius stood clear, and e_Y came out +14 %, rho_hair -40 %.
 
     The standard error is measured, not modelled: the residuals of a fiber
     are correlated along it (migration, a tracker's wander), so the bow is
@@ -215,6 +220,8 @@ def _bow_stands_clear(orbits: _Orbits, kq: np.ndarray, weight: np.ndarray, slack
     2.1-2.2), those of three yarns bent to a 50 cm radius (a bow of 0.0025
     cm at the ends, 0.06-0.08 b) 3.9-6.7, to 25 cm 7.7-13.
     """
+    if abs(kq[0]) * float(np.ptp(orbits.z)) < 2.0 * np.pi:
+        return False
     rng = np.random.default_rng(0)
     diffs = []
     for _ in range(_SPLITS):

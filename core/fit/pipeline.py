@@ -268,20 +268,36 @@ def ply_stage(state: FitState, step: Step) -> None:
 
 # -- untie ---------------------------------------------------------------------------------
 
-def _steady(refit: PlyHelix, helix: PlyHelix, most: float = 0.25) -> bool:
-    """Whether ``refit`` keeps the ply radius of ``helix`` within ``most`` (relative).
+def _winding_share(p: SampleFit, ply: np.ndarray, helix: PlyHelix, ex: float, ey: float) -> float:
+    """The share of a sample's fiber length (z spans) on curves that wind with one fiber twist
+    inside their plies when untied by ``helix`` (:func:`~core.fit.migration.fit_twist`); 0 where
+    none can be measured."""
+    curves = untie(p.fibers, helix, ply, p.axis.length).curves
+    extent = z_extent(curves)
+    try:
+        _, _, twisting = fit_twist(curves, *_ellipse_xy(curves, ex, ey))
+    except FitError:
+        return 0.0
+    return float(extent[twisting].sum() / max(extent.sum(), 1e-300))
+
+
+def _better_untied(p: SampleFit, ply: np.ndarray, helix: PlyHelix, ex: float, ey: float,
+                   slack: float = 0.1) -> bool:
+    """Whether the refit ``(ply, helix)`` unties a sample's fibers no worse than its own: the
+    share of its length that winds with the fiber twist falls by at most ``slack``.
 
     The untie stage's reassignment in the ellipse's metric moves a few fibers to their
     neighbouring ply, and the orbit fit on them then moves R_ply by under 0.1 % (the six
-    external cases, fourteen family yarns): R_ply is set by where the fibers lie across the
-    yarn. Where plies overlap heavily on a sample under a ply turn long the fit can instead
-    fall into another minimum: a 0.4 cm view of a K 5 yarn with e_X as large as the
-    ply-centre distance went from R_ply 0.088 to 0.049 cm (and alpha_ply from 0.43 to 0.59
-    cm), and no fiber wound with its ply after that (refused). Such a refit is not taken.
-    alpha_ply alone may move further: on a sample under half a ply turn it is known only
-    roughly, and the refit moved it 13 % towards the truth on a 0.16 cm view.
+    external cases, fourteen family yarns). Where plies overlap heavily on a sample under a ply
+    turn long, the orbit fit has other minima, and either helix may be the one in the wrong
+    one: a 0.4 cm view of a K 5 yarn with e_X as large as the ply-centre distance went from
+    R_ply 0.088 to 0.049 cm, and no fiber wound with its ply after that (refused); a 0.18 cm
+    view with tracked centres had fallen to 0.041 cm in the plies stage and came back to 0.052
+    (true 0.055) here. The refit that leaves more of the fibers winding with their ply is
+    the one that follows the plies.
     """
-    return abs(refit.radius / helix.radius - 1.0) <= most
+    return (_winding_share(p, ply, helix, ex, ey)
+            >= _winding_share(p, p.ply, p.helix, ex, ey) - slack)
 
 
 def untie_stage(state: FitState, step: Step) -> None:
@@ -302,7 +318,7 @@ def untie_stage(state: FitState, step: Step) -> None:
             if rnd:
                 ply = reassign_plies(p.fibers, p.helix, ex0, ey0)
                 helix = fit_orbits(p.fibers, ply, p.helix)
-                if _steady(helix, p.helix):
+                if _better_untied(p, ply, helix, ex0, ey0):
                     p.ply, p.helix = ply, helix
             p.untied = untie(p.fibers, p.helix, p.ply, p.axis.length)
             half = 0.5 * p.axis.length

@@ -94,3 +94,17 @@ def test_a_short_view_of_overlapping_plies_keeps_its_ply_helix() -> None:
     held = {"plies", "ply_radius", "ply_pitch", "fiber_pitch", "ellipse_x", "ellipse_y"}
     missed = misses(result.params, ref)
     assert not held & set(missed), missed
+
+
+def test_a_short_view_takes_the_refit_that_unties_its_plies() -> None:
+    # short_scan_damage(54) with its tracked centres: 0.18 cm of a K 4 yarn. The plies stage's
+    # orbit fit fell from the tracked centres' R_ply 0.056 to 0.041 cm (true 0.055) and the untie
+    # stage's refit brought it back to 0.052; a rule that kept the helix where a refit moved R_ply
+    # by more than 25 % kept the wrong one, one fiber then wound with its ply and the fit was
+    # refused. It must fit with K and R_ply (within 10 %: the view is under a ply turn long and
+    # the tracker's centres 3 % too close to the axis) right
+    length, damage = short_scan_damage(54)
+    truth = random_params(54, plies=4)
+    result, _ = fit_case(truth, length, 54, damage, tracked=True)
+    assert result.params.plies == 4
+    assert abs(result.params.ply_radius / truth.ply_radius - 1) < 0.1
