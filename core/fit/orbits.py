@@ -74,6 +74,7 @@ __all__ = ["fit_orbits"]
 
 _CLEAR = 4.0   # the bow is kept where it stands this many standard errors clear of zero
 _SPLITS = 4    # random halves of the fibers the bow's standard error is measured on
+_BOW = 2       # the bow a2's place among the global unknowns (a0, a1, a2, H)
 
 
 class _Orbits:
@@ -110,8 +111,8 @@ class _Orbits:
         if bow:
             sol = np.linalg.solve(system, rhs)
         else:  # the axis a straight line: the bow's row and column left out
-            keep = np.array([0, 1, 3, 4])
-            sol = np.zeros(5, complex)
+            keep = np.flatnonzero(np.arange(len(rhs)) != _BOW)
+            sol = np.zeros(len(rhs), complex)
             sol[keep] = np.linalg.solve(system[np.ix_(keep, keep)], rhs[keep])
         x, nu = sol[:-1], sol[-1]
         beta, per_fiber = kernels.orbit_errors(sums, inv, inv_gd, inv_gw, x, nu)
@@ -226,10 +227,10 @@ def _bow_stands_clear(orbits: _Orbits, kq: np.ndarray, weight: np.ndarray, slack
     diffs = []
     for _ in range(_SPLITS):
         half = rng.random(orbits.n) < 0.5
-        a, b = (orbits.solve(kq[0], kq[1], weight * part, 0.5 * slack)[1][2] for part in (half, ~half))
+        a, b = (orbits.solve(kq[0], kq[1], weight * part, 0.5 * slack)[1][_BOW] for part in (half, ~half))
         diffs.append(abs(a - b))
     error = 0.5 * float(np.sqrt(np.mean(np.square(diffs))))
-    return abs(orbits.solve(kq[0], kq[1], weight, slack)[1][2]) > _CLEAR * error
+    return abs(orbits.solve(kq[0], kq[1], weight, slack)[1][_BOW]) > _CLEAR * error
 
 
 def _refit(fibers: Curves, ply: np.ndarray, helix: PlyHelix, rounds: int, outlier: float) -> PlyHelix | None:
@@ -245,8 +246,8 @@ def _refit(fibers: Curves, ply: np.ndarray, helix: PlyHelix, rounds: int, outlie
         return None
     orbits = _Orbits(curves, ply[use], helix.plies)
     first = twisting.astype(np.float64)
-    fit = _Round(np.array([helix.wavenumber, q0]), first, float(np.median(np.sum(local[:, :2] ** 2, axis=1))))
-    fit.noise = 0.01 * fit.amplitude
+    amplitude = float(np.median(np.sum(local[:, :2] ** 2, axis=1)))
+    fit = _Round(np.array([helix.wavenumber, q0]), first, amplitude, noise=0.01 * amplitude)
     ok, more = fit.run(orbits, outlier, helix.plies), rounds - 1
     if ok and more and _bow_stands_clear(orbits, fit.kq, fit.weight, fit.slack(orbits)):
         # a bent yarn: its strays are those of the bowed axis, so the rounds start again with it
@@ -255,8 +256,7 @@ def _refit(fibers: Curves, ply: np.ndarray, helix: PlyHelix, rounds: int, outlie
         more = rounds
     while ok and more:
         ok, more = fit.run(orbits, outlier, helix.plies), more - 1
-    x, kq = fit.x, fit.kq
-    a0, a1, a2, H = x
+    a0, a1, a2, H = fit.x
     axis = (a0.real, a0.imag, a1.real, a1.imag, a2.real, a2.imag)
-    return replace(helix, radius=float(abs(H)), wavenumber=float(kq[0]), phase=float(np.angle(H)),
+    return replace(helix, radius=float(abs(H)), wavenumber=float(fit.kq[0]), phase=float(np.angle(H)),
                    axis=tuple(float(v) for v in axis))

@@ -268,11 +268,9 @@ def ply_stage(state: FitState, step: Step) -> None:
 
 # -- untie ---------------------------------------------------------------------------------
 
-def _winding_share(p: SampleFit, ply: np.ndarray, helix: PlyHelix, ex: float, ey: float) -> float:
-    """The share of a sample's fiber length (z spans) on curves that wind with one fiber twist
-    inside their plies when untied by ``helix`` (:func:`~core.fit.migration.fit_twist`); 0 where
-    none can be measured."""
-    curves = untie(p.fibers, helix, ply, p.axis.length).curves
+def _winding_share(curves: Curves, ex: float, ey: float) -> float:
+    """The share of untied ``curves``' length (z spans) on curves that wind with one fiber twist
+    inside their plies (:func:`~core.fit.migration.fit_twist`); 0 where none can be measured."""
     extent = z_extent(curves)
     try:
         _, _, twisting = fit_twist(curves, *_ellipse_xy(curves, ex, ey))
@@ -281,10 +279,10 @@ def _winding_share(p: SampleFit, ply: np.ndarray, helix: PlyHelix, ex: float, ey
     return float(extent[twisting].sum() / max(extent.sum(), 1e-300))
 
 
-def _better_untied(p: SampleFit, ply: np.ndarray, helix: PlyHelix, ex: float, ey: float,
-                   slack: float = 0.1) -> bool:
-    """Whether the refit ``(ply, helix)`` unties a sample's fibers no worse than its own: the
-    share of its length that winds with the fiber twist falls by at most ``slack``.
+def _better_untied(refit: Curves, own: Curves, ex: float, ey: float, slack: float = 0.1) -> bool:
+    """Whether a sample's curves untied by the refit helix (``refit``) wind no worse than untied by
+    its own (``own``): the share of their length that winds with the fiber twist falls by at most
+    ``slack``.
 
     The untie stage's reassignment in the ellipse's metric moves a few fibers to their
     neighbouring ply, and the orbit fit on them then moves R_ply by under 0.1 % (the six
@@ -296,8 +294,7 @@ def _better_untied(p: SampleFit, ply: np.ndarray, helix: PlyHelix, ex: float, ey
     (true 0.055) here. The refit that leaves more of the fibers winding with their ply is
     the one that follows the plies.
     """
-    return (_winding_share(p, ply, helix, ex, ey)
-            >= _winding_share(p, p.ply, p.helix, ex, ey) - slack)
+    return _winding_share(refit, ex, ey) >= _winding_share(own, ex, ey) - slack
 
 
 def untie_stage(state: FitState, step: Step) -> None:
@@ -318,9 +315,12 @@ def untie_stage(state: FitState, step: Step) -> None:
             if rnd:
                 ply = reassign_plies(p.fibers, p.helix, ex0, ey0)
                 helix = fit_orbits(p.fibers, ply, p.helix)
-                if _better_untied(p, ply, helix, ex0, ey0):
-                    p.ply, p.helix = ply, helix
-            p.untied = untie(p.fibers, p.helix, p.ply, p.axis.length)
+                untied = untie(p.fibers, helix, ply, p.axis.length)
+                # p.untied is the first round's, by the helix the refit started from
+                if _better_untied(untied.curves, p.untied.curves, ex0, ey0):
+                    p.ply, p.helix, p.untied = ply, helix, untied
+            else:
+                p.untied = untie(p.fibers, p.helix, p.ply, p.axis.length)
             half = 0.5 * p.axis.length
             pts, _ = plane_crossings(p.untied.curves, -half, half, state.options.planes)
             cloud.append(pts[:, :2])
